@@ -1,0 +1,3 @@
+//! Motion models: point mass, point mass + rotation, quadcopter.
+
+pub mod params;
