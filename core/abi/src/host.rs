@@ -1,5 +1,8 @@
 //! Host side: one wrapper over a plugin vtable, whether linked statically or `dlopen`ed, so
 //! callers cannot tell the two apart.
+//!
+//! Errors carry the plugin's fixed-size message by value so that no error path allocates.
+#![allow(clippy::result_large_err)]
 
 use core::ffi::c_void;
 use core::fmt;
@@ -66,6 +69,8 @@ impl fmt::Display for HostError {
         }
     }
 }
+
+impl core::error::Error for HostError {}
 
 /// Checks that a vtable was built against this crate's ABI.
 pub fn check_vtable(vt: &PluginVTable) -> Result<(), HostError> {
@@ -172,6 +177,7 @@ impl PluginInstance {
     }
 
     /// Runs one tick. Allocation-free; a plugin error or caught panic is returned.
+    #[allow(clippy::too_many_arguments)] // mirrors the C `StepInput` fields one to one
     pub fn step(
         &mut self,
         time_s: f64,
@@ -264,5 +270,17 @@ impl Drop for PluginInstance {
     fn drop(&mut self) {
         // SAFETY: created by this vtable's `create`, destroyed exactly once.
         unsafe { (self.vt().destroy)(self.instance) };
+    }
+}
+
+/// Something that owns a live plugin instance (and whatever keeps its code loaded).
+pub trait PluginHandle: Send {
+    /// The instance to call.
+    fn instance(&mut self) -> &mut PluginInstance;
+}
+
+impl PluginHandle for PluginInstance {
+    fn instance(&mut self) -> &mut PluginInstance {
+        self
     }
 }

@@ -7,7 +7,6 @@ use crate::env::{ArenaView, EnvironmentView, Face, LidarView, ObstacleView, Shil
 use crate::observation::AgentObservation;
 use crate::params::ParamSpec;
 use crate::random::RandomSource;
-use crate::text::ErrorText;
 use crate::vtable::{StepInput, Status};
 
 /// Fixed capacities the host guarantees at `create`, so `step` never needs to allocate.
@@ -17,29 +16,28 @@ pub struct Capacity {
     pub max_shills: usize,
 }
 
-/// An error reported by a plugin, with the status it maps to.
-#[derive(Clone, Copy, Debug)]
+/// An error reported by a plugin, with the status it maps to. Messages are static strings, so
+/// reporting an error never allocates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StepError {
     pub status: Status,
-    pub message: ErrorText,
+    pub message: &'static str,
 }
 
 impl StepError {
     /// A plain error with a message.
-    pub fn msg(message: &str) -> Self {
-        let mut text = ErrorText::default();
-        text.set(message);
-        Self { status: Status::ERROR, message: text }
+    pub const fn msg(message: &'static str) -> Self {
+        Self { status: Status::ERROR, message }
     }
 
     /// The host passed unusable input.
-    pub fn invalid_input(message: &str) -> Self {
-        Self { status: Status::INVALID_INPUT, ..Self::msg(message) }
+    pub const fn invalid_input(message: &'static str) -> Self {
+        Self { status: Status::INVALID_INPUT, message }
     }
 
     /// The optional operation is not implemented.
-    pub fn unsupported() -> Self {
-        Self { status: Status::UNSUPPORTED, ..Self::msg("operation not supported") }
+    pub const fn unsupported() -> Self {
+        Self { status: Status::UNSUPPORTED, message: "operation not supported" }
     }
 }
 
@@ -234,12 +232,12 @@ pub mod shims {
     fn report(error: *mut ErrorText, e: &StepError) -> Status {
         if !error.is_null() {
             // SAFETY: host-owned buffer valid for the call.
-            unsafe { *error = e.message };
+            unsafe { (*error).set(e.message) };
         }
         e.status
     }
 
-    fn panicked(error: *mut ErrorText, what: &str) -> Status {
+    fn panicked(error: *mut ErrorText, what: &'static str) -> Status {
         report(error, &StepError::msg(what));
         Status::PANIC
     }
@@ -254,6 +252,9 @@ pub mod shims {
     }
 
     /// `create` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn create<T: SwarmAlgorithm>(
         info: *const CreateInfo,
         out: *mut *mut c_void,
@@ -282,6 +283,9 @@ pub mod shims {
     }
 
     /// `step` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn step<T: SwarmAlgorithm>(
         inst: *mut c_void,
         input: *const StepInput,
@@ -316,6 +320,9 @@ pub mod shims {
     }
 
     /// `destroy` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn destroy<T: SwarmAlgorithm>(inst: *mut c_void) {
         if !inst.is_null() {
             // SAFETY: created by `create::<T>` via Box::into_raw.
@@ -325,6 +332,9 @@ pub mod shims {
     }
 
     /// `set_params` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn set_params<T: SwarmAlgorithm>(
         inst: *mut c_void,
         p: *const f64,
@@ -347,6 +357,9 @@ pub mod shims {
     }
 
     /// `save_state` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn save_state<T: SwarmAlgorithm>(
         inst: *mut c_void,
         buf: *mut u8,
@@ -377,6 +390,9 @@ pub mod shims {
     }
 
     /// `restore_state` shim.
+    ///
+    /// # Safety
+    /// Called only by hosts through the vtable, with the pointers the ABI documents.
     pub unsafe extern "C" fn restore_state<T: SwarmAlgorithm>(
         inst: *mut c_void,
         buf: *const u8,

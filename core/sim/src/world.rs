@@ -1,1 +1,415 @@
-//! (being written)
+//! The simulated world and its main loop, in the original's order (spec §6, reference README):
+//! observe → noise → (upper tick: swarm plugin, evaluation) → (bottom tick: controller) →
+//! dynamics → periodic wrap → record.
+
+use coflyers_abi::host::{HostError, PluginHandle};
+use coflyers_abi::{
+    AgentObservation, Capacity, ControlMode, ParamSpec, RandomSource, ShillAgent, UpperCommand,
+};
+
+use crate::evaluation::evaluation_0::Evaluation0;
+use crate::map::{Map, MapError, generate_shills};
+use crate::motion::MotionSwarm;
+use crate::motion::params::MotionModelKind;
+use crate::noise::add_velocity_noise;
+use crate::record::{Averages, MetricSeries, Scene, Trajectory};
+use crate::rng::SimRng;
+use crate::scenario::{ConfigError, Scenario};
+
+/// Why a world could not be built or stepped.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("{place}: {message}")]
+    Invalid { place: String, message: String },
+    #[error("map: {0}")]
+    Map(#[from] MapError),
+    #[error("swarm plugin `{plugin}`: {message}")]
+    PluginCreate { plugin: String, message: String },
+    #[error("swarm plugin `{plugin}` at t = {time_s} s: {source}")]
+    PluginStep { plugin: String, time_s: f64, source: HostError },
+    /// A command with a NaN/inf row or an unknown mode; the drone was switched to hover.
+    #[error("swarm plugin `{plugin}` at t = {time_s} s: drone {drone}: {what}; the drone hovers in place")]
+    PluginOutput { plugin: String, time_s: f64, drone: u32, what: String },
+}
+
+/// Number of `dt` steps in `span` rounded as MATLAB's colon/floor see it for the shipped values
+/// (a relative 1e-9 tolerance absorbs 0.1/0.0025 = 40.000000000000007-style rounding).
+fn floor_steps(span: f64, dt: f64) -> u64 {
+    let q = span / dt;
+    (q * (1.0 + 1e-12) + 1e-9).floor().max(0.0) as u64
+}
+
+/// Plugin parameter values for `scenario.swarm.<name>`, in declaration order; missing ones take
+/// the plugin's default. Unknown names and out-of-bound values are errors naming the place.
+pub fn plugin_values(scenario: &Scenario, name: &str, specs: &[ParamSpec]) -> Result<Vec<f64>, WorldError> {
+    // SAFETY: spec strings are 'static in the plugin image, which the caller keeps loaded.
+    let spec_name = |s: &ParamSpec| unsafe { s.name.as_str() }.to_string();
+    let given = scenario.swarm.get(name);
+    if let Some(given) = given {
+        for key in given.keys() {
+            if !specs.iter().any(|s| spec_name(s) == *key) {
+                let known: Vec<String> = specs.iter().map(spec_name).collect();
+                return Err(WorldError::Invalid {
+                    place: scenario.origin.describe(&format!("swarm.{name}.{key}")),
+                    message: format!("plugin `{name}` has no parameter `{key}` (it has: {})", known.join(", ")),
+                });
+            }
+        }
+    }
+    let mut values = Vec::with_capacity(specs.len());
+    for s in specs {
+        let n = spec_name(s);
+        let v = given.and_then(|g| g.get(&n)).copied().unwrap_or(s.default);
+        if !s.accepts(v) {
+            return Err(WorldError::Invalid {
+                place: scenario.origin.describe(&format!("swarm.{name}.{n}")),
+                message: format!("{v} is outside the declared range [{}, {}]", s.lower, s.upper),
+            });
+        }
+        values.push(v);
+    }
+    Ok(values)
+}
+
+/// Builds a plugin instance from parameter values and capacities.
+pub type PluginFactory<'a> =
+    dyn FnMut(&[f64], Capacity) -> Result<Box<dyn PluginHandle>, String> + 'a;
+
+/// A running simulation.
+pub struct World {
+    scenario: Scenario,
+    plugin_name: String,
+    plugin: Box<dyn PluginHandle>,
+    motion: MotionSwarm,
+    map: Map,
+    shills: Vec<ShillAgent>,
+    eval: Evaluation0,
+    rng: SimRng,
+    dt_s: f64,
+    upper_s: f64,
+    bottom_s: f64,
+    rate_upper: u64,
+    rate_bottom: u64,
+    interval_save: u64,
+    total_steps: u64,
+    /// The original's loop counter: 1 at t = 0.
+    count: u64,
+    truth: Vec<AgentObservation>,
+    noisy: Vec<AgentObservation>,
+    commands: Vec<UpperCommand>,
+    nudges: Vec<[f64; 2]>,
+    trajectory: Trajectory,
+    record_trajectory: bool,
+    metrics: MetricSeries,
+    metric_rows: Vec<[f64; 5]>,
+    faults: u64,
+}
+
+impl World {
+    /// Builds the world: map and shills, initial states (drawing from the scenario stream in the
+    /// original's order), the plugin, and the t = 0 upper and bottom ticks.
+    pub fn new(
+        scenario: &Scenario,
+        plugin_name: &str,
+        specs: &[ParamSpec],
+        make_plugin: &mut PluginFactory<'_>,
+    ) -> Result<Self, WorldError> {
+        let s = scenario.clone();
+        let n = s.number;
+        if s.evaluation_metric_type != "evaluation_0" {
+            return Err(WorldError::Invalid {
+                place: s.origin.describe("evaluation_metric_type"),
+                message: format!("unknown metric `{}` (available: evaluation_0)", s.evaluation_metric_type),
+            });
+        }
+        let (upper_s, bottom_s, rate_upper, rate_bottom) = s.effective_sample_times();
+        let dt_s = s.sample_time_motion;
+        let map = Map::from_params(&s.map)?;
+        let shills = if s.map.shill.activate { generate_shills(&map, &s.map.shill) } else { Vec::new() };
+        let values = plugin_values(&s, plugin_name, specs)?;
+        let plugin = make_plugin(&values, Capacity { max_agents: n, max_shills: shills.len() })
+            .map_err(|message| WorldError::PluginCreate { plugin: plugin_name.to_string(), message })?;
+
+        let mut rng = SimRng::new(s.rng, s.seed);
+        let positions = s.initial_positions(&mut || rng.uniform())?;
+        let velocities = initial_velocities(s.motion_model_type, n, &mut rng);
+        let motion = MotionSwarm::new(s.motion_model_type, &s.motion, &positions, &velocities);
+
+        let interval_save = floor_steps(s.time_interval_save, dt_s).max(1);
+        let total_steps = floor_steps(s.time_max, dt_s);
+        let blank = AgentObservation::default();
+        let mut truth = vec![blank; n];
+        for (i, a) in truth.iter_mut().enumerate() {
+            a.id = i as u32;
+        }
+        let metrics = MetricSeries {
+            names: Evaluation0::NAMES.iter().map(|s| s.to_string()).collect(),
+            times_s: Vec::with_capacity((total_steps / rate_upper + 2) as usize),
+            values: Vec::with_capacity((total_steps / rate_upper + 2) as usize * 5),
+        };
+        let mut world = Self {
+            eval: Evaluation0::new(&s.evaluation.evaluation_0, n),
+            scenario: s,
+            plugin_name: plugin_name.to_string(),
+            plugin,
+            motion,
+            map,
+            shills,
+            rng,
+            dt_s,
+            upper_s,
+            bottom_s,
+            rate_upper,
+            rate_bottom,
+            interval_save,
+            total_steps,
+            count: 1,
+            noisy: truth.clone(),
+            truth,
+            commands: vec![UpperCommand::default(); n],
+            nudges: vec![[0.0; 2]; n],
+            trajectory: Trajectory { n_agents: n, ..Trajectory::default() },
+            record_trajectory: true,
+            metrics,
+            metric_rows: Vec::new(),
+            faults: 0,
+        };
+        // t = 0, count = 1 (before the original's loop).
+        world.observe();
+        let fault = world.upper_tick(0.0);
+        world.motion.bottom_control(true, &world.commands, world.bottom_s);
+        world.trajectory.push(0.0, &world.truth);
+        fault?;
+        Ok(world)
+    }
+
+    fn observe(&mut self) {
+        self.motion.observe(&mut self.truth);
+        add_velocity_noise(&self.truth, self.scenario.noise.velocity_noise, &mut self.rng, &mut self.noisy);
+    }
+
+    /// Swarm command from the noisy observation, then evaluation on the truth (draw order of the
+    /// original: the plugin's draws, then 2·N nudges).
+    fn upper_tick(&mut self, time_s: f64) -> Result<(), WorldError> {
+        let env = self.map.env_view(&self.shills);
+        let random = RandomSource::lend(&mut self.rng);
+        let result = self.plugin.instance().step(time_s, self.upper_s, &self.noisy, &env, None, random, &mut self.commands);
+        let mut fault = result.err().map(|source| {
+            // A failed step leaves the commands undefined: hover everyone.
+            for (c, a) in self.commands.iter_mut().zip(&self.truth) {
+                *c = hover(a);
+            }
+            WorldError::PluginStep { plugin: self.plugin_name.clone(), time_s, source }
+        });
+        if fault.is_none() {
+            fault = self.check_commands(time_s);
+        }
+        if fault.is_some() {
+            self.faults += 1;
+        }
+        for nudge in self.nudges.iter_mut() {
+            *nudge = [self.rng.uniform(), self.rng.uniform()];
+        }
+        let mut row = [0.0; 5];
+        self.eval.evaluate(&self.truth, &self.map, &self.nudges, &mut row);
+        self.metrics.times_s.push(time_s);
+        self.metrics.values.extend_from_slice(&row);
+        self.metric_rows.push(row);
+        fault.map_or(Ok(()), Err)
+    }
+
+    /// Replaces non-finite or unknown-mode commands by hover and reports the first one.
+    fn check_commands(&mut self, time_s: f64) -> Option<WorldError> {
+        let mut first = None;
+        for (c, a) in self.commands.iter_mut().zip(&self.truth) {
+            let what = if !c.mode.is_known() {
+                Some(format!("unknown control mode {}", c.mode.0))
+            } else if !c.is_finite() {
+                Some(format!("non-finite command {:?}", c.rows()))
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                *c = hover(a);
+                first.get_or_insert(WorldError::PluginOutput {
+                    plugin: self.plugin_name.clone(),
+                    time_s,
+                    drone: a.id,
+                    what,
+                });
+            }
+        }
+        first
+    }
+
+    /// Advances one motion step. Returns `Ok(false)` once `time_max` is reached.
+    ///
+    /// A plugin fault is returned as an error after the affected drones were switched to hover;
+    /// the world stays consistent and may be stepped on.
+    pub fn step(&mut self) -> Result<bool, WorldError> {
+        if self.is_finished() {
+            return Ok(false);
+        }
+        self.count += 1;
+        let t = (self.count - 1) as f64 * self.dt_s;
+        self.observe();
+        let mut fault = Ok(());
+        if self.count % self.rate_upper == 0 {
+            fault = self.upper_tick(t);
+        }
+        if self.count % self.rate_bottom == 0 {
+            self.motion.bottom_control(false, &self.commands, self.bottom_s);
+        }
+        self.motion.step(self.dt_s);
+        let arena = self.map.arena;
+        if self.scenario.map.activate_periodic_boundary && arena.walled_axes != 0 {
+            self.motion.wrap_periodic(arena.min_m, arena.max_m, arena.walled_axes);
+        }
+        if self.record_trajectory && (self.count - 1) % self.interval_save == 0 {
+            // The pre-update observation, labelled with the time of the state it holds.
+            self.trajectory.push((self.count - 2) as f64 * self.dt_s, &self.truth);
+        }
+        if self.is_finished() && self.record_trajectory {
+            // Unlike the original (bug #5), append the final state instead of overwriting.
+            let end = self.time_s();
+            self.motion.observe(&mut self.truth);
+            if self.trajectory.times_s.last() != Some(&end) {
+                self.trajectory.push(end, &self.truth);
+            }
+        }
+        fault.map(|()| !self.is_finished())
+    }
+
+    /// Runs to the end; `progress(done, total)` is called every upper step.
+    /// Plugin faults are returned at once (the drones already hover).
+    pub fn run(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<(), WorldError> {
+        while self.step()? {
+            if self.count % self.rate_upper == 0 {
+                progress(self.steps_done(), self.total_steps);
+            }
+        }
+        progress(self.steps_done(), self.total_steps);
+        Ok(())
+    }
+
+    /// True once every motion step was taken.
+    pub fn is_finished(&self) -> bool {
+        self.steps_done() >= self.total_steps
+    }
+
+    /// Motion steps taken.
+    pub fn steps_done(&self) -> u64 {
+        self.count - 1
+    }
+
+    /// Motion steps of the whole run.
+    pub fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+
+    /// Simulated time of the true state, s.
+    pub fn time_s(&self) -> f64 {
+        self.steps_done() as f64 * self.dt_s
+    }
+
+    /// Upper-control ticks so far (including t = 0).
+    pub fn upper_steps(&self) -> usize {
+        self.metrics.len()
+    }
+
+    /// Number of plugin faults so far.
+    pub fn faults(&self) -> u64 {
+        self.faults
+    }
+
+    /// Turns trajectory recording off (benchmarks).
+    pub fn set_record_trajectory(&mut self, on: bool) {
+        self.record_trajectory = on;
+    }
+
+    /// The scenario being flown.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The motion model (full internal states).
+    pub fn motion(&self) -> &MotionSwarm {
+        &self.motion
+    }
+
+    /// The upper commands in force.
+    pub fn commands(&self) -> &[UpperCommand] {
+        &self.commands
+    }
+
+    /// The shill agents given to the plugin.
+    pub fn shills(&self) -> &[ShillAgent] {
+        &self.shills
+    }
+
+    /// Uniform draws taken from the scenario stream so far.
+    pub fn uniform_draws(&self) -> u64 {
+        self.rng.uniform_draws()
+    }
+
+    /// Recorded frames.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// Per-upper-step metrics.
+    pub fn metrics(&self) -> &MetricSeries {
+        &self.metrics
+    }
+
+    /// Fitness and averaged metrics over every evaluated step (spec §3.2; unlike the original,
+    /// never over unfilled columns, bug #8).
+    pub fn averages(&self) -> Averages {
+        let (fitness, means) = Evaluation0::average(&self.metric_rows, &self.scenario.evaluation.evaluation_0);
+        Averages {
+            fitness,
+            means: Evaluation0::NAMES.iter().zip(means).map(|(n, v)| (n.to_string(), v)).collect(),
+        }
+    }
+
+    /// Arena and faces for drawing.
+    pub fn scene(&self) -> Scene {
+        Scene { arena: self.map.arena, faces: self.map.faces.clone() }
+    }
+}
+
+/// Hold the current position (the safe behaviour for a bad command).
+fn hover(a: &AgentObservation) -> UpperCommand {
+    UpperCommand { mode: ControlMode::HOVER, position_m: a.position_m, yaw_rad: a.attitude_rad[0], ..UpperCommand::default() }
+}
+
+/// Initial velocities (spec §5.8): U(−0.5, 0.5)·1e-3 m/s per component, drawn column-major
+/// (rand(3,N) for point models, rand(2,N) with vz = 0 for the quadcopter).
+fn initial_velocities(kind: MotionModelKind, n: usize, rng: &mut SimRng) -> Vec<[f64; 3]> {
+    let rows = if kind == MotionModelKind::Quadcopter { 2 } else { 3 };
+    (0..n)
+        .map(|_| {
+            let mut v = [0.0; 3];
+            for x in v.iter_mut().take(rows) {
+                *x = (rng.uniform() - 0.5) * 1e-3;
+            }
+            v
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::floor_steps;
+
+    #[test]
+    fn step_counts_match_the_original() {
+        assert_eq!(floor_steps(401.0, 0.0025), 160_400);
+        assert_eq!(floor_steps(400.0, 0.1), 4000);
+        assert_eq!(floor_steps(1.0, 0.0025), 400);
+        assert_eq!(floor_steps(0.1, 0.1), 1);
+        assert_eq!(floor_steps(0.0999, 0.1), 0);
+    }
+}

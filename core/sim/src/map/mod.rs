@@ -1,1 +1,225 @@
-//! (being written)
+//! The map: range walls (floor and ceiling included) as triangle faces, the queries the
+//! evaluation uses (face distance, collision, out of map) and the shill agents on the walls.
+
+mod cube;
+mod error;
+mod face_index;
+pub mod geometry;
+mod shill;
+mod walls;
+
+use coflyers_abi::env::{ArenaView, EnvironmentView, Face, ObstacleView, ShillAgent, TerrainView};
+
+use crate::math::V3;
+use crate::scenario::{MapParams, ShillParams};
+use face_index::FaceIndex;
+use walls::{Wall, range_walls};
+
+pub use cube::UNIT_CUBE;
+pub use error::MapError;
+pub use shill::generate_shills;
+pub use walls::WALL_ID;
+
+/// Tolerance of the original's inner-wall-face test: summed |coordinate − bound| over 3 vertices, m.
+const INNER_FACE_TOL_M: f64 = 1e-8;
+
+/// The built map (the original's `map3d_faces` and `map3d_struct`) with a face index.
+///
+/// `faces` and `obstacles` are public for reading; after changing `faces`, call
+/// [`Map::rebuild_index`].
+#[derive(Clone, Debug)]
+pub struct Map {
+    /// The flight volume; axes without a range are (−∞, +∞).
+    pub arena: ArenaView,
+    /// All faces: model faces (none yet), then the range walls', 12 per wall in `cube.stl` order.
+    pub faces: Vec<Face>,
+    /// One entry per placed model; the range walls (id −2) come last.
+    pub obstacles: Vec<ObstacleView>,
+    active: bool,
+    walls: Vec<Wall>,
+    box_min_m: V3,
+    box_max_m: V3,
+    index: FaceIndex,
+}
+
+impl Map {
+    /// Builds the map of `p`: range walls in the order x_min, x_max, y_min, y_max, z_min, z_max
+    /// (§5.4). With `p.activate = false` the map is empty, but `arena` still carries the ranges
+    /// and the periodic axes, since the original wraps positions whether or not a map exists.
+    pub fn from_params(p: &MapParams) -> Result<Map, MapError> {
+        let ranges = [p.x_range, p.y_range, p.z_range];
+        for (axis, range) in ['x', 'y', 'z'].into_iter().zip(ranges) {
+            let Some([min, max]) = range else { continue };
+            if !min.is_finite() || !max.is_finite() {
+                return Err(MapError::RangeNotFinite { axis, min, max });
+            }
+            if min >= max {
+                return Err(MapError::Range { axis, min, max });
+            }
+        }
+        if p.shill.activate {
+            validate_shill(&p.shill)?;
+        }
+        let mut map = Map::empty();
+        for (k, range) in ranges.iter().enumerate() {
+            if let Some([min, max]) = *range {
+                map.arena.min_m[k] = min;
+                map.arena.max_m[k] = max;
+                if p.activate_periodic_boundary {
+                    map.arena.periodic_axes |= 1 << k;
+                }
+                if p.activate {
+                    map.arena.walled_axes |= 1 << k;
+                }
+            }
+        }
+        if !p.activate {
+            return Ok(map);
+        }
+        let built = range_walls(ranges, 0, 0);
+        for w in &built.walls {
+            let centre = built.obstacles[w.obstacle].position_m[w.axis];
+            map.box_min_m[w.axis] = map.box_min_m[w.axis].min(centre);
+            map.box_max_m[w.axis] = map.box_max_m[w.axis].max(centre);
+        }
+        map.active = true;
+        map.faces = built.faces;
+        map.obstacles = built.obstacles;
+        map.walls = built.walls;
+        map.rebuild_index();
+        Ok(map)
+    }
+
+    /// No map at all (the original's `map.activate = 0`).
+    pub fn empty() -> Map {
+        Map {
+            arena: ArenaView {
+                min_m: [f64::NEG_INFINITY; 3],
+                max_m: [f64::INFINITY; 3],
+                walled_axes: 0,
+                periodic_axes: 0,
+            },
+            faces: Vec::new(),
+            obstacles: Vec::new(),
+            active: false,
+            walls: Vec::new(),
+            box_min_m: [f64::INFINITY; 3],
+            box_max_m: [f64::NEG_INFINITY; 3],
+            index: FaceIndex::default(),
+        }
+    }
+
+    /// Whether a map exists (`map.activate`).
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+
+    /// Rebuilds the face index after `faces` changed.
+    pub fn rebuild_index(&mut self) {
+        // Group faces by model; faces outside every model get groups of their own.
+        let mut group: Vec<u32> = (0..self.faces.len() as u32).map(|k| u32::MAX - k).collect();
+        for (o, ob) in self.obstacles.iter().enumerate() {
+            let first = ob.first_face as usize;
+            group[first..first + ob.face_count as usize].fill(o as u32);
+        }
+        self.index = FaceIndex::build(&self.faces, &group);
+    }
+
+    /// The out-of-map box `(min, max)`, m: per walled axis, the extreme wall centres; other axes
+    /// are unbounded. With no map it is empty (min +∞, max −∞).
+    pub fn out_of_map_box(&self) -> (V3, V3) {
+        let mut lo = self.box_min_m;
+        let mut hi = self.box_max_m;
+        if self.active {
+            for k in 0..3 {
+                if self.arena.walled_axes & (1 << k) == 0 {
+                    (lo[k], hi[k]) = (f64::NEG_INFINITY, f64::INFINITY);
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Whether `p` lies outside the box of the range walls' centres (§3.1), strictly.
+    ///
+    /// The box is the arena grown by half a wall thickness (0.5 % of the range) on each side, as
+    /// in the original (bug #18, kept). With no map at all every point is out of map, so φ_wall = 1
+    /// as in the original (bug #18, kept). Divergence (bug #18): an axis without a range is
+    /// unbounded here, whereas the original bounds it by the other walls' centres (z ∈ [0.5, 0.5]
+    /// for an empty z range, so that every agent counted as out of map).
+    pub fn out_of_map(&self, p: V3) -> bool {
+        if !self.active {
+            return true;
+        }
+        (0..3).any(|k| {
+            self.arena.walled_axes & (1 << k) != 0
+                && (p[k] < self.box_min_m[k] || p[k] > self.box_max_m[k])
+        })
+    }
+
+    /// The exact distance from `p` to the nearest face, m, if it is `< cutoff_m`; else +∞
+    /// (also when there are no faces).
+    pub fn min_face_distance(&self, p: V3, cutoff_m: f64) -> f64 {
+        self.index.nearest_within(&self.faces, p, cutoff_m)
+    }
+
+    /// Whether some face lies at exact distance `< r_m` from `p` (§5.5).
+    ///
+    /// This is the original's collision test, kept as the metric's definition (bug #19): a point
+    /// deep inside a solid, farther than `r_m` from its faces, does not collide.
+    pub fn collides(&self, p: V3, r_m: f64) -> bool {
+        self.index.any_within(&self.faces, p, r_m)
+    }
+
+    /// The raw environment view over this map and `shills`, valid while both are borrowed.
+    /// There is no terrain: `has_terrain = 0` and the terrain pointer is null.
+    pub fn env_view(&self, shills: &[ShillAgent]) -> EnvironmentView {
+        EnvironmentView {
+            arena: self.arena,
+            shills: shills.as_ptr(),
+            n_shills: shills.len() as u32,
+            n_obstacles: self.obstacles.len() as u32,
+            obstacles: self.obstacles.as_ptr(),
+            faces: self.faces.as_ptr(),
+            n_faces: self.faces.len() as u32,
+            has_terrain: 0,
+            terrain: TerrainView {
+                heights_m: std::ptr::null(),
+                rows: 0,
+                cols: 0,
+                origin_m: [0.0; 3],
+                cell_m: [0.0; 3],
+            },
+        }
+    }
+
+    /// The faces shill agents are generated on, in map order (§5.7 step 1): all model faces and,
+    /// of each range wall, only the faces lying on the range bound.
+    pub(crate) fn shill_source_faces(&self) -> impl Iterator<Item = &Face> + '_ {
+        self.obstacles.iter().enumerate().flat_map(move |(o, ob)| {
+            let wall = self.walls.iter().find(|w| w.obstacle == o).copied();
+            let first = ob.first_face as usize;
+            self.faces[first..first + ob.face_count as usize].iter().filter(move |f| match wall {
+                None => true,
+                Some(w) => {
+                    let off = |v: V3| (v[w.axis] - w.inner_m).abs();
+                    off(f.a_m) + off(f.b_m) + off(f.c_m) < INNER_FACE_TOL_M
+                }
+            })
+        })
+    }
+}
+
+/// Checks the shill parameters.
+fn validate_shill(s: &ShillParams) -> Result<(), MapError> {
+    if !(s.spacing_m.is_finite() && s.spacing_m > 0.0) {
+        return Err(MapError::ShillSpacing(s.spacing_m));
+    }
+    if !s.height_m.is_finite() {
+        return Err(MapError::ShillHeight(s.height_m));
+    }
+    if s.dim != 2 && s.dim != 3 {
+        return Err(MapError::ShillDim(s.dim));
+    }
+    Ok(())
+}

@@ -5,18 +5,30 @@
 //! are resolved, so derived values follow overrides as in the original. Every error names the
 //! file, line and dotted key.
 
+mod deserialize;
 mod error;
 mod expr;
 mod load;
+mod overrides;
+mod places;
+mod positions;
+mod ranges;
+mod resolve;
+mod sample_times;
+mod schema;
+mod spans;
+mod validate;
+mod write;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-// pub use error::ConfigError;
-// pub use expr::{Expr, ExprError};
-// pub use load::{Override, load_file, load_str};
+pub use error::{ConfigError, Place};
+pub use expr::{Expr, ExprError, ExprValue, Lookup, Reference};
+pub use load::{Override, load_file, load_str};
+pub use sample_times::steps_per_period;
 
 use crate::evaluation::params::Evaluation0Params;
 use crate::motion::params::{MotionModelKind, MotionParams};

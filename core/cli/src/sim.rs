@@ -1,0 +1,143 @@
+//! `coflyers sim SCENARIO`: one simulated flight, with every output a run directory holds.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use coflyers_lab::{RunSummary, RunTiming};
+use coflyers_sim::scenario::{Override, Scenario, load_file};
+use coflyers_sim::world::World;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cpu_time::thread_cpu_s;
+use crate::registry::Choice;
+
+/// Arguments of `coflyers sim`.
+#[derive(Args)]
+pub struct SimArgs {
+    /// Scenario file (TOML), e.g. configs/vasarhelyi.toml.
+    pub scenario: PathBuf,
+    /// Override a value by dotted name, e.g. `--set swarm.vasarhelyi.v_flock=0.3` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Random seed (overrides the scenario's `seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Fly the swarm algorithm in this plugin library (.so) instead of the built-in one.
+    #[arg(long, value_name = "PATH.so")]
+    pub plugin: Option<PathBuf>,
+    /// Directory under which `<name>-<timestamp>/` is created.
+    #[arg(long, default_value = "runs")]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Parses `--set` and `--seed` into overrides.
+pub fn overrides(set: &[String], seed: Option<u64>) -> Result<Vec<Override>> {
+    let mut out = Vec::with_capacity(set.len() + 1);
+    for s in set {
+        out.push(Override::parse(s).with_context(|| format!("--set {s}"))?);
+    }
+    if let Some(seed) = seed {
+        out.push(Override::parse(&format!("seed={seed}"))?);
+    }
+    Ok(out)
+}
+
+/// Loads a scenario and builds its world with the chosen plugin.
+pub fn build_world(scenario: &Scenario, plugin: &Choice) -> Result<World> {
+    let name = plugin.name();
+    let specs = plugin.params();
+    let world = World::new(scenario, &name, &specs, &mut |values, capacity| plugin.create(values, capacity))?;
+    Ok(world)
+}
+
+fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({per_sec}, eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// Runs the `sim` subcommand.
+pub fn run(args: SimArgs) -> Result<()> {
+    let overrides = overrides(&args.set, args.seed)?;
+    let scenario = load_file(&args.scenario, &overrides)?;
+    let plugin = Choice::resolve(&scenario.swarm_algorithm_type, args.plugin.as_deref())?;
+    let mut world = build_world(&scenario, &plugin)?;
+    let bar = progress_bar(world.total_steps(), args.quiet);
+    let (wall0, cpu0) = (Instant::now(), thread_cpu_s());
+    let outcome = world.run(&mut |done, _| bar.set_position(done));
+    let (wall_s, cpu_s) = (wall0.elapsed().as_secs_f64(), thread_cpu_s() - cpu0);
+    bar.finish_and_clear();
+    let dir = write_outputs(&args.out, &scenario, &world, &plugin, wall_s, cpu_s, outcome.as_ref().err())?;
+    outcome.with_context(|| format!("run stopped; partial results in {}", dir.display()))?;
+    let avg = world.averages();
+    println!("fitness F = {:.6}", avg.fitness);
+    for (name, v) in &avg.means {
+        println!("  {name:<9} = {v:.6}");
+    }
+    println!(
+        "{} drones, {} motion steps in {wall_s:.3} s wall ({:.0} drone-steps/s)",
+        scenario.number,
+        world.steps_done(),
+        world.steps_done() as f64 * scenario.number as f64 / wall_s
+    );
+    println!("results in {}", dir.display());
+    Ok(())
+}
+
+/// Writes the run directory; a failing file is reported but does not stop the others.
+fn write_outputs(
+    out: &Path,
+    scenario: &Scenario,
+    world: &World,
+    plugin: &Choice,
+    wall_s: f64,
+    cpu_s: f64,
+    error: Option<&coflyers_sim::world::WorldError>,
+) -> Result<PathBuf> {
+    let dir = coflyers_lab::run_dir::create(out, &scenario.name)
+        .with_context(|| format!("creating a run directory under {}", out.display()))?;
+    std::fs::write(dir.join("scenario.toml"), scenario.to_toml_string())
+        .with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
+    let averages = world.averages();
+    let timing = RunTiming {
+        simulated_time_s: world.time_s(),
+        motion_steps: world.steps_done(),
+        upper_steps: world.upper_steps() as u64,
+        wall_time_s: wall_s,
+    };
+    let mut summary = RunSummary::new(&scenario.name, scenario.seed, scenario.number, &averages, timing);
+    summary.extra.insert("cpu_time_s".into(), serde_json::json!(cpu_s));
+    summary.extra.insert("plugin".into(), serde_json::json!(plugin.name()));
+    summary.extra.insert("plugin_dynamic".into(), serde_json::json!(matches!(plugin, Choice::Dynamic(_))));
+    summary.extra.insert("motion_model".into(), serde_json::json!(scenario.motion_model_type.as_str()));
+    summary.extra.insert("plugin_faults".into(), serde_json::json!(world.faults()));
+    summary.extra.insert("completed".into(), serde_json::json!(error.is_none()));
+    if let Some(e) = error {
+        summary.extra.insert("error".into(), serde_json::json!(e.to_string()));
+    }
+    let written = coflyers_lab::write_run(
+        &dir,
+        &coflyers_lab::RunRecord {
+            scenario_name: &scenario.name,
+            trajectory: world.trajectory(),
+            metrics: world.metrics(),
+            scene: &world.scene(),
+            summary: &summary,
+        },
+    );
+    for e in &written.errors {
+        eprintln!("warning: {e}");
+    }
+    Ok(dir)
+}

@@ -1,0 +1,68 @@
+//! The `coflyers sim` command end to end: a shortened default flight writes every output, and
+//! bad input fails with a message naming the place.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn coflyers() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_coflyers"));
+    c.current_dir(format!("{}/../..", env!("CARGO_MANIFEST_DIR")));
+    c
+}
+
+fn only_run_dir(out: &Path) -> PathBuf {
+    let dirs: Vec<_> = std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs.into_iter().next().unwrap()
+}
+
+#[test]
+fn sim_writes_a_complete_run_directory() {
+    let out = tempfile::tempdir().unwrap();
+    let status = coflyers()
+        .args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "time_max=4", "--set", "number=16", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    assert!(stdout.contains("fitness F ="), "{stdout}");
+    let dir = only_run_dir(out.path());
+    assert!(dir.file_name().unwrap().to_str().unwrap().starts_with("vasarhelyi-"));
+    for f in ["scenario.toml", "metrics.csv", "summary.json", "trajectory.csv", "trajectory.mcap", "top_view.png", "metrics.png"] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(meta.len() > 0, "{f} is empty");
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["n_agents"], 16);
+    assert_eq!(summary["motion_steps"], 1600);
+    assert!(summary["fitness"].as_f64().unwrap().is_finite());
+    // 4 s at 0.1 s upper period: t = 0 plus 40 ticks.
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 1 + 41);
+    // The resolved config reloads and reproduces the override.
+    let resolved = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    assert!(resolved.contains("number = 16"), "{resolved}");
+}
+
+#[test]
+fn bad_scenarios_name_the_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(format!("{}/../../configs/vasarhelyi.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, text.replacen("number = 64", "number = 64\nnumbr = 3", 1)).unwrap();
+    let o = coflyers().arg("sim").arg(&bad).arg("--quiet").output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.toml") && err.contains("numbr"), "{err}");
+
+    let o = coflyers().args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "swarm.vasarhelyi.v_flok=0.3"]).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("v_flok"), "{err}");
+
+    let o = coflyers().args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "swarm.vasarhelyi.v_flock=-1"]).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("swarm.vasarhelyi.v_flock") && err.contains("outside"), "{err}");
+}

@@ -1,0 +1,11 @@
+//! PNG plots of a run, drawn with plotters into memory and encoded with `png`.
+
+mod altitude;
+mod common;
+mod metrics_plot;
+mod top_view;
+
+pub use altitude::{ALTITUDE_FILE, altitude};
+pub use common::{PlotSize, check_fonts};
+pub use metrics_plot::{METRICS_FILE, metrics};
+pub use top_view::{ARENA_COLOR, TOP_VIEW_FILE, top_view};

@@ -1,0 +1,172 @@
+//! `top_view.png`: x–y paths of every agent inside the arena, equal aspect.
+
+use std::ops::Range;
+use std::path::Path;
+
+use coflyers_sim::record::{Scene, Trajectory};
+use plotters::prelude::*;
+
+use super::common::{self, Canvas, DrawResult, FONT, PlotSize};
+use crate::bounds::{self, Aabb};
+use crate::{LabError, validate};
+
+/// File name inside a run directory.
+pub const TOP_VIEW_FILE: &str = "top_view.png";
+
+/// Colour of the arena rectangle (near black, distinct from the axes).
+pub const ARENA_COLOR: RGBColor = RGBColor(30, 30, 30);
+
+const MARGIN: u32 = 20;
+const X_LABEL_AREA: u32 = 50;
+const Y_LABEL_AREA: u32 = 70;
+
+/// Draws the top view to `path`: map faces projected in light grey, the arena rectangle in
+/// [`ARENA_COLOR`], each agent's path in its own colour, a dot at its start and a cross at its end.
+///
+/// Across a periodic axis, a path is broken where it wraps around.
+pub fn top_view(
+    path: &Path,
+    scenario: &str,
+    trajectory: &Trajectory,
+    scene: &Scene,
+    size: PlotSize,
+) -> Result<(), LabError> {
+    validate::trajectory(trajectory)?;
+    common::render_png(path, size, |root| draw(root, scenario, trajectory, scene))
+}
+
+fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory, scene: &Scene) -> DrawResult {
+    let area = root.titled(&format!("{scenario} — top view"), common::title_style())?;
+    let has_arena = bounds::arena_has_xy(&scene.arena);
+    let mut extent = bounds::trajectory_box(trajectory).union(&bounds::faces_box(scene));
+    if has_arena {
+        extent = extent.union(&bounds::arena_box(&scene.arena, trajectory));
+    }
+    let (x_range, y_range) = equal_aspect(&area, &extent)?;
+    let mut chart = builder(&area).build_cartesian_2d(x_range, y_range)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .x_label_formatter(&common::tick)
+        .y_label_formatter(&common::tick)
+        .max_light_lines(1)
+        .light_line_style(RGBColor(240, 240, 240))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()?;
+
+    let face_fill = RGBColor(215, 215, 215);
+    let face_edge = RGBColor(180, 180, 180);
+    for f in &scene.faces {
+        let pts: Vec<(f64, f64)> = [f.a_m, f.b_m, f.c_m].iter().map(|p| (p[0], p[1])).collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            pts.clone(),
+            face_fill.filled(),
+        )))?;
+        let closed = [pts[0], pts[1], pts[2], pts[0]];
+        chart.draw_series(std::iter::once(PathElement::new(closed, face_edge)))?;
+    }
+    if has_arena {
+        let (lo, hi) = (scene.arena.min_m, scene.arena.max_m);
+        let rect = Rectangle::new(
+            [(lo[0], lo[1]), (hi[0], hi[1])],
+            ARENA_COLOR.stroke_width(2),
+        );
+        chart.draw_series(std::iter::once(rect))?;
+    }
+
+    let n = trajectory.n_agents;
+    let stroke = if n <= 64 { 2 } else { 1 };
+    let wrap = wrap_limits(scene);
+    for i in 0..n {
+        let color = common::agent_color(i);
+        let points = (0..trajectory.len()).map(|m| {
+            let p = trajectory.states[m * n + i].position_m;
+            ((p[0], p[1]), p[0].is_finite() && p[1].is_finite())
+        });
+        let runs = common::finite_runs(points, |a, b| {
+            (b.0 - a.0).abs() > wrap[0] || (b.1 - a.1).abs() > wrap[1]
+        });
+        for run in &runs {
+            chart.draw_series(common::polyline(run, color.stroke_width(stroke)))?;
+        }
+        if let (Some(&start), Some(&end)) = (
+            runs.first().and_then(|r| r.first()),
+            runs.last().and_then(|r| r.last()),
+        ) {
+            chart.draw_series(std::iter::once(Circle::new(start, 4, color.filled())))?;
+            chart.draw_series(std::iter::once(Cross::new(end, 5, color.stroke_width(2))))?;
+        }
+    }
+
+    chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x, y), 4, BLACK.filled()));
+    chart
+        .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())?
+        .label("end")
+        .legend(|(x, y)| Cross::new((x, y), 5, BLACK.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
+fn builder<'a, 'b>(area: &'a Canvas<'b>) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut b = ChartBuilder::on(area);
+    b.margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA);
+    b
+}
+
+/// x and y ranges covering `extent` (padded) whose metres-per-pixel are equal on both axes.
+fn equal_aspect(
+    area: &Canvas<'_>,
+    extent: &Aabb,
+) -> Result<(Range<f64>, Range<f64>), Box<dyn std::error::Error>> {
+    // Build a throwaway chart (draws nothing) to learn the plotting area's pixel size.
+    let (pw, ph) = builder(area)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)?
+        .plotting_area()
+        .dim_in_pixel();
+    let axis = |k: usize| {
+        if extent.has_axis(k) {
+            (extent.min[k], extent.max[k])
+        } else {
+            (-1.0, 1.0)
+        }
+    };
+    let ((x0, x1), (y0, y1)) = (axis(0), axis(1));
+    let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
+    let (mut x, mut y) = (x0 - pad..x1 + pad, y0 - pad..y1 + pad);
+    let per_px =
+        ((x.end - x.start) / f64::from(pw.max(1))).max((y.end - y.start) / f64::from(ph.max(1)));
+    let grow = |r: &mut Range<f64>, px: u32| {
+        let (mid, half) = ((r.start + r.end) / 2.0, per_px * f64::from(px) / 2.0);
+        *r = mid - half..mid + half;
+    };
+    grow(&mut x, pw);
+    grow(&mut y, ph);
+    Ok((x, y))
+}
+
+/// Per horizontal axis, the step beyond which consecutive positions count as a wrap-around:
+/// half the arena length on periodic axes, infinite otherwise.
+fn wrap_limits(scene: &Scene) -> [f64; 2] {
+    std::array::from_fn(|k| {
+        let len = scene.arena.max_m[k] - scene.arena.min_m[k];
+        if scene.arena.periodic_axes >> k & 1 == 1 && len.is_finite() && len > 0.0 {
+            len / 2.0
+        } else {
+            f64::INFINITY
+        }
+    })
+}

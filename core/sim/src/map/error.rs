@@ -1,0 +1,23 @@
+//! Errors of map construction and shill generation; each names the offending field.
+
+use thiserror::Error;
+
+/// An invalid `map` parameter.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MapError {
+    /// A range whose bounds are not increasing.
+    #[error("map.{axis}_range: min {min} must be < max {max}")]
+    Range { axis: char, min: f64, max: f64 },
+    /// A range with an infinite or NaN bound.
+    #[error("map.{axis}_range: bounds [{min}, {max}] must be finite")]
+    RangeNotFinite { axis: char, min: f64, max: f64 },
+    /// A non-positive or non-finite shill spacing.
+    #[error("map.shill.spacing_m: {0} must be finite and > 0")]
+    ShillSpacing(f64),
+    /// A non-finite cut height.
+    #[error("map.shill.height_m: {0} must be finite")]
+    ShillHeight(f64),
+    /// A shill dimension other than 2 or 3.
+    #[error("map.shill.dim: {0} must be 2 or 3")]
+    ShillDim(u32),
+}
