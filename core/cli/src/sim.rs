@@ -129,15 +129,16 @@ fn write_outputs(
     let written = coflyers_lab::write_run(
         &dir,
         &coflyers_lab::RunRecord {
-            scenario_name: &scenario.name,
+            scenario: &scenario.name,
             trajectory: world.trajectory(),
             metrics: world.metrics(),
             scene: &world.scene(),
             summary: &summary,
         },
-    );
+    )
+    .with_context(|| format!("writing results into {}", dir.display()))?;
     for e in &written.errors {
-        eprintln!("warning: {e}");
+        eprintln!("warning: {}: {}", e.path.display(), e.error);
     }
     Ok(dir)
 }

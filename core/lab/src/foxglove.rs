@@ -1,7 +1,9 @@
 //! Foxglove message types (JSON encoding) and their `jsonschema` schemas.
 //!
 //! The structs follow the published `foxglove.*` JSON schemas field by field; the schemas
-//! here keep the fields this crate writes (Foxglove recognises messages by schema name).
+//! here keep the fields this crate writes (Foxglove recognises messages by schema name) and
+//! stay within what Foxglove's JSON-schema reader accepts: every property has a `type` (or is
+//! a `oneOf` of numeric `const`s) and every object lists its `properties`.
 
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -178,6 +180,16 @@ fn object(title: &str, fields: &[(&str, Value)]) -> Value {
     json!({ "title": title, "type": "object", "properties": properties, "required": required })
 }
 
+/// An enumeration as Foxglove expects it: `oneOf` numeric `const`s 0, 1, … titled by name.
+fn one_of(title: &str, names: &[&str]) -> Value {
+    let options: Vec<Value> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| json!({ "title": n, "const": i }))
+        .collect();
+    json!({ "title": title, "oneOf": options })
+}
+
 fn array(items: Value) -> Value {
     json!({ "type": "array", "items": items })
 }
@@ -251,7 +263,10 @@ pub fn scene_update_schema() -> Value {
         &[
             (
                 "type",
-                json!({ "title": "foxglove.LineType", "enum": [0, 1, 2] }),
+                one_of(
+                    "foxglove.LineType",
+                    &["LINE_STRIP", "LINE_LOOP", "LINE_LIST"],
+                ),
             ),
             ("pose", pose()),
             ("thickness", number()),
@@ -279,7 +294,7 @@ pub fn scene_update_schema() -> Value {
             ("value", json!({ "type": "string" })),
         ],
     );
-    let other = || array(json!({ "type": "object" }));
+    let other = || array(json!({ "type": "object", "properties": {} }));
     let entity = object(
         "foxglove.SceneEntity",
         &[
@@ -305,7 +320,7 @@ pub fn scene_update_schema() -> Value {
             ("timestamp", time("time")),
             (
                 "type",
-                json!({ "title": "foxglove.SceneEntityDeletionType", "enum": [0, 1] }),
+                one_of("foxglove.SceneEntityDeletionType", &["MATCHING_ID", "ALL"]),
             ),
             ("id", json!({ "type": "string" })),
         ],

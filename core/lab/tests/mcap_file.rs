@@ -6,7 +6,42 @@ use coflyers_lab::mcap_writer::{self, METRICS_TOPIC, POSES_TOPIC, SCENE_TOPIC};
 use coflyers_lab::orientation::quat_from_yaw_roll_pitch;
 use serde_json::Value;
 
-/// Minimal JSON-schema check: `type`, `enum`, `properties`, `required`, `items`.
+/// The rules of Foxglove's JSON-schema reader (`parseJsonSchema` in its mcap-support package):
+/// an object schema lists `properties`; each property is a `oneOf` of numeric `const`s or has a
+/// `type` among boolean, string, number, integer, object, array; array items likewise (no
+/// nested arrays).
+fn foxglove_readable(schema: &Value, at: &str) {
+    assert_eq!(schema["type"], "object", "{at}: not an object schema");
+    let props = schema["properties"]
+        .as_object()
+        .unwrap_or_else(|| panic!("{at}: no properties"));
+    for (name, field) in props {
+        let at = format!("{at}.{name}");
+        if let Some(options) = field.get("oneOf") {
+            assert!(
+                options
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|o| o["const"].is_number()),
+                "{at}"
+            );
+            continue;
+        }
+        match field["type"].as_str() {
+            Some("boolean" | "string" | "number" | "integer") => {}
+            Some("object") => foxglove_readable(field, &at),
+            Some("array") => match field["items"]["type"].as_str() {
+                Some("boolean" | "string" | "number" | "integer") => {}
+                Some("object") => foxglove_readable(&field["items"], &at),
+                other => panic!("{at}: unsupported array item type {other:?}"),
+            },
+            other => panic!("{at}: unsupported type {other:?}"),
+        }
+    }
+}
+
+/// Minimal JSON-schema check: `type`, `oneOf` consts, `properties`, `required`, `items`.
 fn conforms(schema: &Value, v: &Value, at: &str) {
     if let Some(t) = schema.get("type").and_then(Value::as_str) {
         let ok = match t {
@@ -20,8 +55,11 @@ fn conforms(schema: &Value, v: &Value, at: &str) {
         };
         assert!(ok, "{at}: {v} is not {t}");
     }
-    if let Some(options) = schema.get("enum").and_then(Value::as_array) {
-        assert!(options.contains(v), "{at}: {v} not in {options:?}");
+    if let Some(options) = schema.get("oneOf").and_then(Value::as_array) {
+        assert!(
+            options.iter().any(|o| o["const"] == *v),
+            "{at}: {v} not in {options:?}"
+        );
     }
     if let Some(required) = schema.get("required").and_then(Value::as_array) {
         for r in required {
@@ -82,6 +120,7 @@ fn write_and_read(scene: &coflyers_sim::record::Scene) -> (coflyers_sim::record:
             assert_eq!(schema.encoding, "jsonschema");
             assert_eq!(msg.channel.message_encoding, "json");
             let schema_json: Value = serde_json::from_slice(&schema.data).unwrap();
+            foxglove_readable(&schema_json, &schema.name);
             let value: Value = serde_json::from_slice(&msg.data).unwrap();
             conforms(&schema_json, &value, &msg.channel.topic);
             schemas_seen.insert(msg.channel.topic.clone(), schema.name.clone());

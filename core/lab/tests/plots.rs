@@ -145,11 +145,6 @@ fn top_view_is_a_non_blank_png_of_the_requested_size() {
 #[test]
 fn top_view_has_equal_aspect() {
     let (_keep, dir) = out_dir();
-    let arena_color = [
-        plot::ARENA_COLOR.0,
-        plot::ARENA_COLOR.1,
-        plot::ARENA_COLOR.2,
-    ];
     let cases = [([20.0, 20.0], 1.0, "square"), ([20.0, 5.0], 4.0, "wide")];
     for (half, ratio, name) in cases {
         let arena = ArenaView {

@@ -102,7 +102,7 @@ fn non_finite_numbers_are_null_and_read_back_as_nan() {
 }
 
 #[test]
-fn failed_write_leaves_previous_file_intact() {
+fn failed_write_leaves_nothing_behind() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("no/such/dir").join(summary::FILE_NAME);
     let s = RunSummary::new("flock", 1, 3, &common::averages(), timing());

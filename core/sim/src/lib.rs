@@ -13,4 +13,4 @@ pub mod noise;
 pub mod record;
 pub mod rng;
 pub mod scenario;
-// pub mod world; (enabled at integration)
+pub mod world;

@@ -125,6 +125,7 @@ impl World {
             });
         }
         let (upper_s, bottom_s, rate_upper, rate_bottom) = s.effective_sample_times();
+        let (rate_upper, rate_bottom) = (rate_upper as u64, rate_bottom as u64);
         let dt_s = s.sample_time_motion;
         let map = Map::from_params(&s.map)?;
         let shills = if s.map.shill.activate { generate_shills(&map, &s.map.shill) } else { Vec::new() };
@@ -254,10 +255,16 @@ impl World {
         }
         self.count += 1;
         let t = (self.count - 1) as f64 * self.dt_s;
-        self.observe();
+        let upper = self.count % self.rate_upper == 0;
+        let save = self.record_trajectory && (self.count - 1) % self.interval_save == 0;
+        // The original observes every step; only upper ticks and saved frames read it, and the
+        // noise has its own stream, so observing lazily changes no result.
         let mut fault = Ok(());
-        if self.count % self.rate_upper == 0 {
+        if upper {
+            self.observe();
             fault = self.upper_tick(t);
+        } else if save {
+            self.motion.observe(&mut self.truth);
         }
         if self.count % self.rate_bottom == 0 {
             self.motion.bottom_control(false, &self.commands, self.bottom_s);
@@ -267,7 +274,7 @@ impl World {
         if self.scenario.map.activate_periodic_boundary && arena.walled_axes != 0 {
             self.motion.wrap_periodic(arena.min_m, arena.max_m, arena.walled_axes);
         }
-        if self.record_trajectory && (self.count - 1) % self.interval_save == 0 {
+        if save {
             // The pre-update observation, labelled with the time of the state it holds.
             self.trajectory.push((self.count - 2) as f64 * self.dt_s, &self.truth);
         }

@@ -46,7 +46,11 @@ impl Rng {
 }
 
 fn agent(p: [f64; 3], v: [f64; 3]) -> AgentObservation {
-    AgentObservation { position_m: p, velocity_mps: v, ..AgentObservation::default() }
+    AgentObservation {
+        position_m: p,
+        velocity_mps: v,
+        ..AgentObservation::default()
+    }
 }
 
 fn params() -> Evaluation0Params {
@@ -71,8 +75,9 @@ fn close(a: f64, b: f64) -> bool {
 
 #[test]
 fn aligned_swarm_has_full_correlation_and_known_speed() {
-    let agents: Vec<_> =
-        (0..4).map(|k| agent([-9.0 + 5.0 * k as f64, 1.0, 1.0], [0.2, 0.0, 0.5])).collect();
+    let agents: Vec<_> = (0..4)
+        .map(|k| agent([-9.0 + 5.0 * k as f64, 1.0, 1.0], [0.2, 0.0, 0.5]))
+        .collect();
     let [corr, vel, coll, wall, mnd] = eval(&agents, &default_map());
     assert!(close(corr, 1.0), "{corr}");
     assert!(close(vel, 1.0), "{vel}");
@@ -84,11 +89,17 @@ fn aligned_swarm_has_full_correlation_and_known_speed() {
 #[test]
 fn perpendicular_and_opposite_headings_and_mean_speed() {
     let map = default_map();
-    let perpendicular = [agent([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]), agent([3.0, 0.0, 1.0], [0.0, 0.3, 0.0])];
+    let perpendicular = [
+        agent([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]),
+        agent([3.0, 0.0, 1.0], [0.0, 0.3, 0.0]),
+    ];
     let [corr, vel, ..] = eval(&perpendicular, &map);
     assert!(close(corr, 0.0), "{corr}");
     assert!(close(vel, (0.1 + 0.3) / 2.0 / 0.2), "{vel}");
-    let opposite = [agent([0.0, 0.0, 1.0], [0.2, 0.0, 0.0]), agent([3.0, 0.0, 1.0], [-0.4, 0.0, 0.0])];
+    let opposite = [
+        agent([0.0, 0.0, 1.0], [0.2, 0.0, 0.0]),
+        agent([3.0, 0.0, 1.0], [-0.4, 0.0, 0.0]),
+    ];
     let [corr, vel, ..] = eval(&opposite, &map);
     assert!(close(corr, -1.0), "{corr}");
     assert!(close(vel, 1.5), "{vel}");
@@ -118,7 +129,10 @@ fn wall_fraction_counts_near_faces_and_out_of_map() {
     let [.., wall, _] = eval(&agents, &default_map());
     assert_eq!(wall, 0.75);
     // 0.2 m = r_coll/2 is not "within".
-    let edge = [agent([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]), agent([-3.0, 3.0, 0.25], [0.1, 0.0, 0.0])];
+    let edge = [
+        agent([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]),
+        agent([-3.0, 3.0, 0.25], [0.1, 0.0, 0.0]),
+    ];
     assert_eq!(eval(&edge, &default_map())[3], 0.0);
     // No map: everyone is out of map (the original's phi_wall = 1).
     assert_eq!(eval(&agents, &Map::empty())[3], 1.0);
@@ -135,7 +149,12 @@ fn single_agent_and_agent_at_rest() {
     // At rest the 1e-20 nudge gives a heading instead of 0/0.
     let mut e = Evaluation0::new(&params(), 1);
     let mut out = [0.0; 5];
-    e.evaluate(&[agent([0.0, 0.0, 1.0], [0.0; 3])], &map, &[[1.0, 0.0]], &mut out);
+    e.evaluate(
+        &[agent([0.0, 0.0, 1.0], [0.0; 3])],
+        &map,
+        &[[1.0, 0.0]],
+        &mut out,
+    );
     assert!(close(out[0], 1.0), "{out:?}");
     assert!(out[1] > 0.0 && out[1] < 1e-18, "{out:?}");
     assert!(out.iter().all(|v| v.is_finite()));
@@ -183,7 +202,11 @@ fn pair_metrics_equal_all_pairs_on_random_swarms() {
                     // Lattice with exact duplicates and exact r_coll spacings.
                     3 => [(k % 5) as f64 * 0.4, (k / 5 % 4) as f64 * 0.2, 1.0],
                     // Quantised coordinates: many ties in x and y.
-                    _ => [(rng.uniform(0.0, 20.0)).floor() * 0.1, (rng.uniform(0.0, 20.0)).floor() * 0.1, 1.0],
+                    _ => [
+                        (rng.uniform(0.0, 20.0)).floor() * 0.1,
+                        (rng.uniform(0.0, 20.0)).floor() * 0.1,
+                        1.0,
+                    ],
                 };
                 agent(p, [0.1, 0.0, 0.0])
             })
@@ -194,6 +217,28 @@ fn pair_metrics_equal_all_pairs_on_random_swarms() {
         let (coll, mnd) = brute_pairs(&agents, 0.4);
         assert_eq!(out[2], coll, "case {case} (n {n}, kind {kind})");
         assert_eq!(out[4], mnd, "case {case} (n {n}, kind {kind})");
+    }
+}
+
+#[test]
+fn pair_metrics_stay_exact_when_the_swarm_spreads_or_contracts() {
+    // The sweep's reach follows the previous step's minimum distance; a swarm that suddenly
+    // spreads out (nothing within the reach) or contracts must still give the exact values.
+    let map = Map::empty();
+    let mut rng = Rng(17);
+    let base: Vec<[f64; 2]> = (0..200)
+        .map(|_| [rng.uniform(0.0, 10.0), rng.uniform(0.0, 10.0)])
+        .collect();
+    let mut e = Evaluation0::new(&params(), 200);
+    for scale in [1.0, 1.0, 30.0, 30.0, 0.05, 1.0, 1000.0, 0.001, 0.001] {
+        let agents: Vec<_> = base
+            .iter()
+            .map(|p| agent([p[0] * scale, p[1] * scale, 1.0], [0.1, 0.0, 0.0]))
+            .collect();
+        let mut out = [0.0; 5];
+        e.evaluate(&agents, &map, &vec![[0.0, 0.0]; 200], &mut out);
+        let (coll, mnd) = brute_pairs(&agents, 0.4);
+        assert_eq!((out[2], out[4]), (coll, mnd), "scale {scale}");
     }
 }
 
@@ -216,10 +261,19 @@ fn fitness_formula_on_hand_values() {
     assert!(close(means[0], 0.75) && close(means[1], 1.0) && close(means[2], 3e-5));
     assert!(close(f, 1.0 - 1.0 * 0.25 * 0.75), "{f}");
     // H(0) = 1/2 times 0, and negative order: no reward.
-    assert_eq!(Evaluation0::average(&[[1.0, 0.0, 0.0, 0.0, 0.0]], &p).0, 1.0);
-    assert_eq!(Evaluation0::average(&[[-0.5, 1.0, 0.0, 0.0, 0.0]], &p).0, 1.0);
+    assert_eq!(
+        Evaluation0::average(&[[1.0, 0.0, 0.0, 0.0, 0.0]], &p).0,
+        1.0
+    );
+    assert_eq!(
+        Evaluation0::average(&[[-0.5, 1.0, 0.0, 0.0, 0.0]], &p).0,
+        1.0
+    );
     // Uncapped speed makes F negative.
-    assert!(close(Evaluation0::average(&[[1.0, 1.2, 0.0, 0.0, 0.0]], &p).0, -0.2));
+    assert!(close(
+        Evaluation0::average(&[[1.0, 1.2, 0.0, 0.0, 0.0]], &p).0,
+        -0.2
+    ));
 }
 
 fn grid_swarm(n: usize, spacing: f64, rng: &mut Rng) -> Vec<AgentObservation> {

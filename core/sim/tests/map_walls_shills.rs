@@ -54,7 +54,11 @@ fn default_map_has_six_walls_with_the_golden_centres_and_scales() {
         assert_eq!(ob.first_face, 12 * k as u32);
         assert_eq!(ob.face_count, 12);
         assert_eq!(ob.rotation_rad, [0.0; 3]);
-        assert!(close3(ob.position_m, centre, 1e-12), "wall {k}: {:?}", ob.position_m);
+        assert!(
+            close3(ob.position_m, centre, 1e-12),
+            "wall {k}: {:?}",
+            ob.position_m
+        );
         assert!(close3(ob.scale, scale, 1e-12), "wall {k}: {:?}", ob.scale);
     }
     assert_eq!(map.arena.min_m, [-15.0, -15.0, 0.0]);
@@ -71,15 +75,24 @@ fn wall_faces_follow_cube_stl_order_with_outward_unit_normals() {
         for (t, f) in faces.iter().enumerate() {
             // Every vertex is the slab corner selected by the unit-cube signs.
             for (v, unit) in [f.a_m, f.b_m, f.c_m].into_iter().zip(UNIT_CUBE[t]) {
-                let expected =
-                    [0, 1, 2].map(|a| ob.position_m[a] + unit[a] * ob.scale[a]);
-                assert!(close3(v, expected, 1e-12), "wall {k} face {t}: {v:?} vs {expected:?}");
+                let expected = [0, 1, 2].map(|a| ob.position_m[a] + unit[a] * ob.scale[a]);
+                assert!(
+                    close3(v, expected, 1e-12),
+                    "wall {k} face {t}: {v:?} vs {expected:?}"
+                );
             }
             let n = f.normal;
-            assert!(close((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt(), 1.0, 1e-15));
+            assert!(close(
+                (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt(),
+                1.0,
+                1e-15
+            ));
             let out = centroid(f);
             let d: f64 = (0..3).map(|a| n[a] * (out[a] - ob.position_m[a])).sum();
-            assert!(d > 0.0, "wall {k} face {t}: normal {n:?} points into the slab");
+            assert!(
+                d > 0.0,
+                "wall {k} face {t}: normal {n:?} points into the slab"
+            );
         }
     }
     // The first face of the x_min wall is cube.stl's z = +0.5 face: normal +z.
@@ -94,8 +107,15 @@ fn wall_faces_follow_cube_stl_order_with_outward_unit_normals() {
 fn inner_wall_faces_lie_exactly_on_the_range() {
     let map = default_map();
     // (wall, axis, bound, inward normal sign)
-    let inner = [(0, 0, -15.0, 1.0), (1, 0, 15.0, -1.0), (2, 1, -15.0, 1.0), (3, 1, 15.0, -1.0)];
-    let inner = inner.into_iter().chain([(4, 2, 0.0, 1.0), (5, 2, 2.0, -1.0)]);
+    let inner = [
+        (0, 0, -15.0, 1.0),
+        (1, 0, 15.0, -1.0),
+        (2, 1, -15.0, 1.0),
+        (3, 1, 15.0, -1.0),
+    ];
+    let inner = inner
+        .into_iter()
+        .chain([(4, 2, 0.0, 1.0), (5, 2, 2.0, -1.0)]);
     for (wall, axis, bound, sign) in inner {
         let faces: Vec<&Face> = map.faces[12 * wall..12 * wall + 12]
             .iter()
@@ -128,22 +148,33 @@ fn out_of_map_box_is_the_box_of_wall_centres() {
 fn no_map_means_everything_is_out_of_map_and_no_faces() {
     for map in [
         Map::empty(),
-        Map::from_params(&MapParams { activate: false, ..MapParams::default() }).unwrap(),
+        Map::from_params(&MapParams {
+            activate: false,
+            ..MapParams::default()
+        })
+        .unwrap(),
     ] {
         assert!(!map.is_active());
         assert!(map.faces.is_empty() && map.obstacles.is_empty());
         assert!(map.out_of_map([0.0, 0.0, 1.0]));
-        assert_eq!(map.min_face_distance([0.0; 3], f64::INFINITY), f64::INFINITY);
+        assert_eq!(
+            map.min_face_distance([0.0; 3], f64::INFINITY),
+            f64::INFINITY
+        );
         assert!(!map.collides([0.0; 3], 1e9));
         assert_eq!(map.arena.walled_axes, 0);
-        let shills = generate_shills(&map, &ShillParams::default()).unwrap();
+        let shills = generate_shills(&map, &ShillParams::default());
         assert!(shills.is_empty());
     }
 }
 
 #[test]
 fn inactive_map_keeps_ranges_and_periodic_axes_for_wrapping() {
-    let p = MapParams { activate: false, activate_periodic_boundary: true, ..MapParams::default() };
+    let p = MapParams {
+        activate: false,
+        activate_periodic_boundary: true,
+        ..MapParams::default()
+    };
     let map = Map::from_params(&p).unwrap();
     assert_eq!(map.arena.min_m, [-15.0, -15.0, 0.0]);
     assert_eq!(map.arena.periodic_axes, 0b111);
@@ -152,12 +183,19 @@ fn inactive_map_keeps_ranges_and_periodic_axes_for_wrapping() {
 
 #[test]
 fn axis_without_range_has_no_walls_and_is_unbounded() {
-    let p = MapParams { z_range: None, ..MapParams::default() };
+    let p = MapParams {
+        z_range: None,
+        ..MapParams::default()
+    };
     let map = Map::from_params(&p).unwrap();
     assert_eq!(map.obstacles.len(), 4);
     assert_eq!(map.faces.len(), 48);
     // The x and y walls are sized with z in [0, 1], as in the original.
-    assert!(close3(map.obstacles[0].position_m, [-15.15, 0.0, 0.5], 1e-12));
+    assert!(close3(
+        map.obstacles[0].position_m,
+        [-15.15, 0.0, 0.5],
+        1e-12
+    ));
     assert!(close3(map.obstacles[0].scale, [0.3, 30.0, 1.0], 1e-12));
     assert_eq!(map.arena.walled_axes, 0b011);
     assert_eq!(map.arena.min_m[2], f64::NEG_INFINITY);
@@ -168,20 +206,56 @@ fn axis_without_range_has_no_walls_and_is_unbounded() {
 
 #[test]
 fn invalid_ranges_and_shill_parameters_name_the_field() {
-    let p = MapParams { x_range: Some([3.0, 1.0]), ..MapParams::default() };
+    let p = MapParams {
+        x_range: Some([3.0, 1.0]),
+        ..MapParams::default()
+    };
     let e = Map::from_params(&p).unwrap_err();
     assert_eq!(e.to_string(), "map.x_range: min 3 must be < max 1");
-    let p = MapParams { z_range: Some([0.0, f64::NAN]), ..MapParams::default() };
-    assert!(matches!(Map::from_params(&p), Err(MapError::RangeNotFinite { axis: 'z', .. })));
-    let shill = ShillParams { dim: 4, ..ShillParams::default() };
-    let p = MapParams { shill: shill.clone(), ..MapParams::default() };
-    assert_eq!(Map::from_params(&p).unwrap_err().to_string(), "map.shill.dim: 4 must be 2 or 3");
-    assert_eq!(generate_shills(&default_map(), &shill), Err(MapError::ShillDim(4)));
-    let shill = ShillParams { spacing_m: 0.0, ..ShillParams::default() };
-    assert_eq!(generate_shills(&default_map(), &shill), Err(MapError::ShillSpacing(0.0)));
+    let p = MapParams {
+        z_range: Some([0.0, f64::NAN]),
+        ..MapParams::default()
+    };
+    assert!(matches!(
+        Map::from_params(&p),
+        Err(MapError::RangeNotFinite { axis: 'z', .. })
+    ));
+    let shill = ShillParams {
+        dim: 4,
+        ..ShillParams::default()
+    };
+    let p = MapParams {
+        shill: shill.clone(),
+        ..MapParams::default()
+    };
+    assert_eq!(
+        Map::from_params(&p).unwrap_err().to_string(),
+        "map.shill.dim: 4 must be 2 or 3"
+    );
+    let p = MapParams {
+        shill: ShillParams {
+            spacing_m: 0.0,
+            ..ShillParams::default()
+        },
+        ..MapParams::default()
+    };
+    assert_eq!(
+        Map::from_params(&p).unwrap_err(),
+        MapError::ShillSpacing(0.0)
+    );
     // Unused shill parameters are not checked.
-    let shill = ShillParams { activate: false, dim: 9, ..ShillParams::default() };
-    assert!(Map::from_params(&MapParams { shill, ..MapParams::default() }).is_ok());
+    let shill = ShillParams {
+        activate: false,
+        dim: 9,
+        ..ShillParams::default()
+    };
+    assert!(
+        Map::from_params(&MapParams {
+            shill,
+            ..MapParams::default()
+        })
+        .is_ok()
+    );
 }
 
 #[test]
@@ -221,7 +295,11 @@ fn face_queries_in_the_default_map() {
     assert!(map.collides([14.9, 3.0, 1.0], 0.2));
     assert!(!map.collides([14.7, 3.0, 1.0], 0.2));
     // Outside the arena the outer faces count too.
-    assert!(close(map.min_face_distance([15.5, 0.0, 1.0], 1.0), 0.2, 1e-12));
+    assert!(close(
+        map.min_face_distance([15.5, 0.0, 1.0], 1.0),
+        0.2,
+        1e-12
+    ));
 }
 
 #[test]
@@ -235,7 +313,11 @@ fn face_queries_match_brute_force_on_random_points() {
     .unwrap();
     let mut rng = Rng(7);
     for _ in 0..20_000 {
-        let p = [rng.uniform(-5.0, 6.0), rng.uniform(-4.0, 7.0), rng.uniform(-1.0, 3.5)];
+        let p = [
+            rng.uniform(-5.0, 6.0),
+            rng.uniform(-4.0, 7.0),
+            rng.uniform(-1.0, 3.5),
+        ];
         let cutoff = rng.uniform(0.0, 2.0);
         let brute = map
             .faces
@@ -244,7 +326,11 @@ fn face_queries_match_brute_force_on_random_points() {
             .fold(f64::INFINITY, f64::min);
         assert_eq!(map.min_face_distance(p, f64::INFINITY), brute, "{p:?}");
         let within = if brute < cutoff { brute } else { f64::INFINITY };
-        assert_eq!(map.min_face_distance(p, cutoff), within, "{p:?} cutoff {cutoff}");
+        assert_eq!(
+            map.min_face_distance(p, cutoff),
+            within,
+            "{p:?} cutoff {cutoff}"
+        );
         assert_eq!(map.collides(p, cutoff), brute < cutoff, "{p:?} r {cutoff}");
     }
 }
@@ -257,11 +343,20 @@ fn face_queries_match_brute_force_with_many_models() {
     let mut rng = Rng(21);
     for m in 0..60 {
         let first = map.faces.len() as u32;
-        let c = [rng.uniform(-14.0, 14.0), rng.uniform(-14.0, 14.0), rng.uniform(0.0, 2.0)];
+        let c = [
+            rng.uniform(-14.0, 14.0),
+            rng.uniform(-14.0, 14.0),
+            rng.uniform(0.0, 2.0),
+        ];
         for _ in 0..5 {
             let mut v = || [0, 1, 2].map(|k| c[k] + rng.uniform(-0.5, 0.5));
             let (a_m, b_m, c_m) = (v(), v(), v());
-            map.faces.push(Face { a_m, b_m, c_m, normal: [0.0, 0.0, 1.0] });
+            map.faces.push(Face {
+                a_m,
+                b_m,
+                c_m,
+                normal: [0.0, 0.0, 1.0],
+            });
         }
         map.obstacles.push(coflyers_abi::env::ObstacleView {
             id: m,
@@ -272,7 +367,11 @@ fn face_queries_match_brute_force_with_many_models() {
     }
     map.rebuild_index();
     for _ in 0..20_000 {
-        let p = [rng.uniform(-16.0, 16.0), rng.uniform(-16.0, 16.0), rng.uniform(-0.5, 2.5)];
+        let p = [
+            rng.uniform(-16.0, 16.0),
+            rng.uniform(-16.0, 16.0),
+            rng.uniform(-0.5, 2.5),
+        ];
         let cutoff = rng.uniform(0.0, 1.0);
         let brute = map
             .faces
@@ -285,15 +384,31 @@ fn face_queries_match_brute_force_with_many_models() {
 }
 
 fn default_shills() -> Vec<ShillAgent> {
-    generate_shills(&default_map(), &ShillParams::default()).unwrap()
+    generate_shills(&default_map(), &ShillParams::default())
 }
 
 /// Checks `n` shills from `start` at `first + k·step` (k = 0..n) in the plane z = 0.7.
-fn check_run(s: &[ShillAgent], start: usize, n: usize, first: [f64; 2], step: [f64; 2], e: [f64; 3]) {
+fn check_run(
+    s: &[ShillAgent],
+    start: usize,
+    n: usize,
+    first: [f64; 2],
+    step: [f64; 2],
+    e: [f64; 3],
+) {
     for k in 0..n {
         let sh = &s[start + k];
-        let expected = [first[0] + k as f64 * step[0], first[1] + k as f64 * step[1], 0.7];
-        assert!(close3(sh.position_m, expected, 1e-9), "shill {}: {:?}", start + k, sh.position_m);
+        let expected = [
+            first[0] + k as f64 * step[0],
+            first[1] + k as f64 * step[1],
+            0.7,
+        ];
+        assert!(
+            close3(sh.position_m, expected, 1e-9),
+            "shill {}: {:?}",
+            start + k,
+            sh.position_m
+        );
         assert_eq!(sh.direction, e, "shill {}", start + k);
     }
 }
@@ -335,7 +450,10 @@ fn shill_spacing_is_the_parameter_and_no_close_aligned_pair_survives() {
                 + (a.position_m[1] - b.position_m[1]).powi(2))
             .sqrt();
             let cos: f64 = (0..3).map(|k| a.direction[k] * b.direction[k]).sum();
-            assert!(!(d < 0.05 && cos > 0.5), "shills {i} and {j} are duplicates");
+            assert!(
+                !(d < 0.05 && cos > 0.5),
+                "shills {i} and {j} are duplicates"
+            );
         }
     }
 }
@@ -349,7 +467,7 @@ fn deduplication_keeps_shills_near_the_origin() {
         y_range: Some([-5.0, 5.0]),
         ..MapParams::default()
     };
-    let s = generate_shills(&Map::from_params(&p).unwrap(), &ShillParams::default()).unwrap();
+    let s = generate_shills(&Map::from_params(&p).unwrap(), &ShillParams::default());
     assert_eq!(s.len(), 4 * (36 + 66 - 1));
     let at_origin = s
         .iter()
@@ -359,11 +477,27 @@ fn deduplication_keeps_shills_near_the_origin() {
 }
 
 #[test]
+#[should_panic(expected = "map.shill.dim: 4 must be 2 or 3")]
+fn generating_shills_with_invalid_parameters_panics() {
+    let shill = ShillParams {
+        dim: 4,
+        ..ShillParams::default()
+    };
+    generate_shills(&default_map(), &shill);
+}
+
+#[test]
 fn shills_off_and_cut_above_the_walls_give_nothing() {
-    let off = ShillParams { activate: false, ..ShillParams::default() };
-    assert!(generate_shills(&default_map(), &off).unwrap().is_empty());
-    let above = ShillParams { height_m: 3.0, ..ShillParams::default() };
-    assert!(generate_shills(&default_map(), &above).unwrap().is_empty());
+    let off = ShillParams {
+        activate: false,
+        ..ShillParams::default()
+    };
+    assert!(generate_shills(&default_map(), &off).is_empty());
+    let above = ShillParams {
+        height_m: 3.0,
+        ..ShillParams::default()
+    };
+    assert!(generate_shills(&default_map(), &above).is_empty());
 }
 
 #[test]
@@ -375,38 +509,59 @@ fn dim3_shills_lie_on_the_inner_faces_along_their_normals() {
         ..MapParams::default()
     };
     let map = Map::from_params(&p).unwrap();
-    let shill = ShillParams { dim: 3, spacing_m: 0.25, ..ShillParams::default() };
-    let s = generate_shills(&map, &shill).unwrap();
+    let shill = ShillParams {
+        dim: 3,
+        spacing_m: 0.25,
+        ..ShillParams::default()
+    };
+    let s = generate_shills(&map, &shill);
     assert!(!s.is_empty());
     for sh in &s {
         let q = sh.position_m;
         // On the boundary of the box [0,2]x[0,1]x[0,1], direction pointing inwards.
         let on = (0..3).filter(|&k| {
             let hi = [2.0, 1.0, 1.0][k];
-            (q[k].abs() < 1e-12 && sh.direction[k] == 1.0) || ((q[k] - hi).abs() < 1e-12 && sh.direction[k] == -1.0)
+            (q[k].abs() < 1e-12 && sh.direction[k] == 1.0)
+                || ((q[k] - hi).abs() < 1e-12 && sh.direction[k] == -1.0)
         });
         assert!(on.count() >= 1, "{sh:?}");
         assert!(map.min_face_distance(q, 1.0) < 1e-12, "{sh:?}");
     }
     // The floor (2 x 1 m) is covered: every point of it is within one spacing of a floor shill,
     // and its corners are shills.
-    let floor: Vec<[f64; 3]> =
-        s.iter().filter(|sh| sh.direction == [0.0, 0.0, 1.0]).map(|sh| sh.position_m).collect();
+    let floor: Vec<[f64; 3]> = s
+        .iter()
+        .filter(|sh| sh.direction == [0.0, 0.0, 1.0])
+        .map(|sh| sh.position_m)
+        .collect();
     let nearest = |q: [f64; 3]| {
-        floor.iter().map(|f| ((f[0] - q[0]).powi(2) + (f[1] - q[1]).powi(2)).sqrt()).fold(f64::INFINITY, f64::min)
+        floor
+            .iter()
+            .map(|f| ((f[0] - q[0]).powi(2) + (f[1] - q[1]).powi(2)).sqrt())
+            .fold(f64::INFINITY, f64::min)
     };
     let mut rng = Rng(3);
     for _ in 0..2000 {
         let q = [rng.uniform(0.0, 2.0), rng.uniform(0.0, 1.0), 0.0];
         assert!(nearest(q) <= 0.25, "{q:?}");
     }
-    for corner in [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 1.0, 0.0]] {
+    for corner in [
+        [0.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [2.0, 1.0, 0.0],
+    ] {
         assert!(nearest(corner) < 1e-12, "{corner:?}");
     }
     for i in 0..s.len() {
         for j in i + 1..s.len() {
-            let d: f64 = (0..3).map(|k| (s[i].position_m[k] - s[j].position_m[k]).powi(2)).sum();
-            assert!(!(d.sqrt() < 0.125 && s[i].direction == s[j].direction), "{i} {j}");
+            let d: f64 = (0..3)
+                .map(|k| (s[i].position_m[k] - s[j].position_m[k]).powi(2))
+                .sum();
+            assert!(
+                !(d.sqrt() < 0.125 && s[i].direction == s[j].direction),
+                "{i} {j}"
+            );
         }
     }
 }

@@ -375,28 +375,56 @@ fn quadcopter_default_scenario_speed() {
         MotionSwarm::new(MotionModelKind::Quadcopter, &MotionParams::default(), &pos, &vel);
     let mut obs = vec![AgentObservation::default(); N_DRONES];
     const STEPS: usize = 160_400;
-    let t0 = std::time::Instant::now();
+    let t0 = CpuClock::now();
     swarm.bottom_control(true, &commands, DT_S);
     for _ in 0..STEPS {
         swarm.bottom_control(false, &commands, DT_S);
         swarm.step(DT_S);
     }
-    let control_step = t0.elapsed();
-    let t1 = std::time::Instant::now();
+    let control_step = t0.elapsed_s();
+    let t1 = CpuClock::now();
     for _ in 0..STEPS {
         swarm.observe(&mut obs);
         std::hint::black_box(&obs);
     }
-    let observe = t1.elapsed();
-    let per = |d: std::time::Duration| d.as_secs_f64() * 1e9 / (STEPS * N_DRONES) as f64;
+    let observe = t1.elapsed_s();
+    let per = |s: f64| s * 1e9 / (STEPS * N_DRONES) as f64;
     eprintln!(
-        "64 drones x {STEPS} steps: bottom_control + step {:.3} s ({:.1} ns/drone-step), \
+        "64 drones x {STEPS} steps: bottom_control + step {control_step:.3} s {} ({:.1} ns/drone-step), \
          observe {:.1} ns/drone-step",
-        control_step.as_secs_f64(),
+        t0.kind(),
         per(control_step),
         per(observe)
     );
     swarm.observe(&mut obs);
     assert!(obs.iter().all(|o| o.position_m.iter().all(|x| x.is_finite())));
     assert!(per(control_step) < 100.0, "too slow: {:.1} ns/drone-step", per(control_step));
+}
+
+/// This thread's CPU time (Linux `/proc/thread-self/schedstat`), else wall-clock time.
+struct CpuClock {
+    cpu_ns: Option<u64>,
+    wall: std::time::Instant,
+}
+
+impl CpuClock {
+    fn cpu_ns() -> Option<u64> {
+        let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+        s.split_whitespace().next()?.parse().ok()
+    }
+
+    fn now() -> Self {
+        Self { cpu_ns: Self::cpu_ns(), wall: std::time::Instant::now() }
+    }
+
+    fn kind(&self) -> &'static str {
+        if self.cpu_ns.is_some() { "CPU" } else { "wall" }
+    }
+
+    fn elapsed_s(&self) -> f64 {
+        match (self.cpu_ns, Self::cpu_ns()) {
+            (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+            _ => self.wall.elapsed().as_secs_f64(),
+        }
+    }
 }

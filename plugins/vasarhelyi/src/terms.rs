@@ -14,6 +14,18 @@ fn norm2(v: [f64; 2]) -> f64 {
     (v[0] * v[0] + v[1] * v[1]).sqrt()
 }
 
+/// Puts grid candidates in ascending index order (the all-pairs summation order). When the
+/// window holds a large share of all `n` points, every index is visited instead of sorting;
+/// the exact per-term tests then skip the far ones.
+fn in_index_order(candidates: &mut Vec<u32>, n: usize) {
+    if candidates.len() * 4 > n {
+        candidates.clear();
+        candidates.extend(0..n as u32);
+    } else {
+        candidates.sort_unstable();
+    }
+}
+
 /// Desired horizontal velocity of agent `i`.
 ///
 /// Candidates come from the grids; each is then tested with the exact definition and summed in
@@ -47,9 +59,13 @@ pub fn desired_velocity(
     // Neighbours: repulsion and alignment.
     let mut rep = [0.0; 2];
     let mut frict = [0.0; 2];
+    let n = input.agents.len();
+    let cutoff = p.neighbour_cutoff(speed, v_all_max);
+    // Beyond the cutoff no term can contribute: skip those pairs before taking a square root.
+    let cutoff_sq = cutoff * cutoff;
     candidates.clear();
-    agents.query(pos, p.neighbour_cutoff(speed, v_all_max), candidates);
-    candidates.sort_unstable();
+    agents.query(pos, cutoff, candidates);
+    in_index_order(candidates, n);
     for &j in candidates.iter() {
         let j = j as usize;
         if j == i {
@@ -57,6 +73,9 @@ pub fn desired_velocity(
         }
         let other = &input.agents[j];
         let r_ij = [pos[0] - other.position_m[0], pos[1] - other.position_m[1]];
+        if r_ij[0] * r_ij[0] + r_ij[1] * r_ij[1] > cutoff_sq {
+            continue;
+        }
         let d = norm2(r_ij);
         if d >= p.r_com || d.is_nan() {
             continue;
@@ -95,7 +114,7 @@ pub fn desired_velocity(
     };
     candidates.clear();
     shills.query(pos, p.shill_cutoff(speed), candidates);
-    candidates.sort_unstable();
+    in_index_order(candidates, input.env.shills.len());
     for &s in candidates.iter() {
         let sh = &input.env.shills[s as usize];
         add_shill([sh.position_m[0], sh.position_m[1]], [sh.direction[0], sh.direction[1]]);

@@ -147,7 +147,7 @@ pub(crate) fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> Range
 }
 
 /// `lo..hi` widened by `pad` of its length each side (see [`padded_range`]).
-pub(crate) fn widen(lo: f64, hi: f64, pad: f64) -> Range<f64> {
+fn widen(lo: f64, hi: f64, pad: f64) -> Range<f64> {
     if lo > hi {
         0.0..1.0
     } else if hi - lo <= f64::EPSILON * lo.abs().max(1.0) {

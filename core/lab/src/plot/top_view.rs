@@ -78,7 +78,8 @@ fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory, scene: &Scen
     }
 
     let n = trajectory.n_agents;
-    let stroke = if n <= 64 { 2 } else { 1 };
+    // Thinner lines and smaller markers for large swarms.
+    let (stroke, dot, cross) = if n <= 64 { (2, 4, 5) } else { (1, 2, 3) };
     let wrap = wrap_limits(scene);
     for i in 0..n {
         let color = common::agent_color(i);
@@ -96,8 +97,12 @@ fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory, scene: &Scen
             runs.first().and_then(|r| r.first()),
             runs.last().and_then(|r| r.last()),
         ) {
-            chart.draw_series(std::iter::once(Circle::new(start, 4, color.filled())))?;
-            chart.draw_series(std::iter::once(Cross::new(end, 5, color.stroke_width(2))))?;
+            chart.draw_series(std::iter::once(Circle::new(start, dot, color.filled())))?;
+            chart.draw_series(std::iter::once(Cross::new(
+                end,
+                cross,
+                color.stroke_width(stroke),
+            )))?;
         }
     }
 

@@ -21,13 +21,17 @@ impl Evaluation0 {
     /// Names of the per-step values, in output order.
     pub const NAMES: [&'static str; 5] = ["phi_corr", "phi_vel", "phi_coll", "phi_wall", "phi_mnd"];
     /// Names of the [`Evaluation0::average`] outputs: the fitness, then the means.
-    pub const AVERAGE_NAMES: [&'static str; 6] =
-        ["fitness", "phi_corr", "phi_vel", "phi_coll", "phi_wall", "phi_mnd"];
+    pub const AVERAGE_NAMES: [&'static str; 6] = [
+        "fitness", "phi_corr", "phi_vel", "phi_coll", "phi_wall", "phi_mnd",
+    ];
 
     /// A metric for swarms of up to `max_agents` agents without allocating (larger swarms
     /// allocate once on first use).
     pub fn new(params: &Evaluation0Params, max_agents: usize) -> Self {
-        Self { params: params.clone(), pairs: PairScratch::with_capacity(max_agents) }
+        Self {
+            params: params.clone(),
+            pairs: PairScratch::with_capacity(max_agents),
+        }
     }
 
     /// The parameters.
@@ -37,8 +41,9 @@ impl Evaluation0 {
 
     /// One step (§3.1) on the true observations: `out = [φ_corr, φ_vel, φ_coll, φ_wall, φ_MND]`.
     ///
-    /// `nudges[i]` are agent i's two U[0,1) draws; the horizontal velocity becomes
-    /// v + 1e-20·(u1, u2) before normalising, as in the original. Positions and velocities are
+    /// `nudges[i]` are agent i's two U[0,1) draws (the original's `rand(2, N)`, column-major:
+    /// draws 2i and 2i + 1); the horizontal velocity becomes v + 1e-20·(u1, u2) before
+    /// normalising, as in the original. Positions and velocities are
     /// horizontal except for φ_wall, which is the fraction of agents out of map or at 3-D distance
     /// < r_coll/2 from a face ([`Map::out_of_map`], [`Map::collides`]: with no map φ_wall = 1).
     /// φ_coll (fraction of pairs closer than r_coll) and φ_MND (r_coll / minimum pair distance)
@@ -54,7 +59,11 @@ impl Evaluation0 {
         out: &mut [f64; 5],
     ) {
         let n = agents.len();
-        assert!(nudges.len() >= n, "evaluation_0: {} nudges for {n} agents", nudges.len());
+        assert!(
+            nudges.len() >= n,
+            "evaluation_0: {} nudges for {n} agents",
+            nudges.len()
+        );
         if n == 0 {
             *out = [0.0; 5];
             return;
@@ -80,7 +89,11 @@ impl Evaluation0 {
         let nf = n as f64;
         let (mx, my) = (sum_x / nf, sum_y / nf);
         let order_sq = mx * mx + my * my;
-        let phi_corr = if n == 1 { order_sq } else { (nf * order_sq - 1.0) / (nf - 1.0) };
+        let phi_corr = if n == 1 {
+            order_sq
+        } else {
+            (nf * order_sq - 1.0) / (nf - 1.0)
+        };
         let phi_vel = sum_speed / nf / self.params.v_flock;
         let r_wall = r_coll / 2.0;
         let walled = agents

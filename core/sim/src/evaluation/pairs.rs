@@ -54,7 +54,11 @@ impl PairScratch {
             self.strip.resize(n, [0.0; 2]);
         }
         let last = self.last_min_m;
-        let guess = if last.is_finite() && last > 0.0 { REACH_GROWTH * last } else { 0.0 };
+        let guess = if last.is_finite() && last > 0.0 {
+            REACH_GROWTH * last
+        } else {
+            0.0
+        };
         let reach = r_m.max(guess);
         let (close, near_min) = if reach > 0.0 && reach.is_finite() {
             self.sweep(reach, r_m)
@@ -78,8 +82,13 @@ impl PairScratch {
         // Rows a hair taller than the reach, so rounding never puts a close pair two rows apart.
         let row_m = reach_m * (1.0 + 1e-9);
         self.rows.clear();
-        self.rows.extend(self.points.iter().map(|&p| ((p[1] / row_m).floor() as i64, p)));
-        self.rows.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1[0].total_cmp(&b.1[0])));
+        self.rows.extend(
+            self.points
+                .iter()
+                .map(|&p| ((p[1] / row_m).floor() as i64, p)),
+        );
+        self.rows
+            .sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1[0].total_cmp(&b.1[0])));
         let rows = &self.rows;
         let (mut count, mut min) = (0, f64::INFINITY);
         let mut visit = |p: [f64; 2], q: [f64; 2]| {

@@ -47,7 +47,12 @@ pub fn box_faces(lo_m: V3, hi_m: V3) -> [Face; 12] {
     ];
     UNIT_CUBE.map(|[a, b, c]| {
         let (a_m, b_m, c_m) = (place(a), place(b), place(c));
-        Face { a_m, b_m, c_m, normal: outward_normal(a_m, b_m, c_m, centre) }
+        Face {
+            a_m,
+            b_m,
+            c_m,
+            normal: outward_normal(a_m, b_m, c_m, centre),
+        }
     })
 }
 
@@ -59,6 +64,14 @@ fn outward_normal(a: V3, b: V3, c: V3, centre: V3) -> V3 {
     let raw = cross(sub(a, b), sub(c, b));
     let len = norm(raw);
     let n = raw.map(|x| x / len);
-    let centroid = [(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0, (a[2] + b[2] + c[2]) / 3.0];
-    if dot(n, sub(centroid, centre)) < 0.0 { [-n[0], -n[1], -n[2]] } else { n }
+    let centroid = [
+        (a[0] + b[0] + c[0]) / 3.0,
+        (a[1] + b[1] + c[1]) / 3.0,
+        (a[2] + b[2] + c[2]) / 3.0,
+    ];
+    if dot(n, sub(centroid, centre)) < 0.0 {
+        [-n[0], -n[1], -n[2]]
+    } else {
+        n
+    }
 }

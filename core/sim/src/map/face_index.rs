@@ -4,8 +4,8 @@
 //! a box mixing faces of two walls would span the arena. Up to [`GROUP_FANOUT`] models hang
 //! under one node (six range walls: one root, six slab boxes); more are split at the median
 //! model centre. Within a model, faces are split at the median face centre on the longest axis,
-//! down to [`LEAF_SIZE`] faces per leaf. Queries walk the tree with a fixed-size stack and never
-//! allocate.
+//! down to [`LEAF_SIZE`] faces per leaf. Queries walk the tree recursively (its depth is
+//! logarithmic in the number of faces and models) and never allocate.
 
 use coflyers_abi::env::Face;
 
@@ -16,8 +16,6 @@ use crate::math::V3;
 const LEAF_SIZE: usize = 4;
 /// Models listed directly under one node.
 const GROUP_FANOUT: usize = 8;
-/// Traversal stack size: pending siblings of a median-split path are far fewer.
-const STACK: usize = 128;
 /// Relative slack on box pruning so that rounding in the box distance never prunes a face the
 /// exact triangle distance would accept.
 const SLACK: f64 = 1.0 + 1e-9;
@@ -49,10 +47,17 @@ impl FaceIndex {
     /// Builds the index of `faces`; `group[k]` is the model of face k (any distinct numbers).
     pub fn build(faces: &[Face], group: &[u32]) -> FaceIndex {
         assert_eq!(faces.len(), group.len(), "one group per face");
-        let boxes: Vec<Aabb> =
-            faces.iter().map(|f| Aabb::of_triangle(f.a_m, f.b_m, f.c_m)).collect();
+        let boxes: Vec<Aabb> = faces
+            .iter()
+            .map(|f| Aabb::of_triangle(f.a_m, f.b_m, f.c_m))
+            .collect();
         let mut order: Vec<u32> = (0..faces.len() as u32).collect();
-        let mut index = FaceIndex { nodes: Vec::new(), children: Vec::new(), order: Vec::new(), boxes };
+        let mut index = FaceIndex {
+            nodes: Vec::new(),
+            children: Vec::new(),
+            order: Vec::new(),
+            boxes,
+        };
         if !faces.is_empty() {
             index.node(&mut order, 0, group);
         }
@@ -87,35 +92,42 @@ impl FaceIndex {
     /// Depth-first walk over the faces whose box is within the squared `limit` of `p`.
     /// `visit(face)` returns (stop, new squared limit); the limit only shrinks.
     fn walk(&self, p: V3, mut limit: f64, mut visit: impl FnMut(usize) -> (bool, f64)) {
-        if self.nodes.is_empty() {
-            return;
+        if !self.nodes.is_empty() {
+            self.walk_node(0, p, &mut limit, &mut visit);
         }
-        let mut stack = [0u32; STACK];
-        let mut top = 1;
-        while top > 0 {
-            top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            if node.bb.distance_sq(p) > limit {
-                continue;
+    }
+
+    /// [`FaceIndex::walk`] below node `index`; returns true to stop.
+    fn walk_node(
+        &self,
+        index: u32,
+        p: V3,
+        limit: &mut f64,
+        visit: &mut impl FnMut(usize) -> (bool, f64),
+    ) -> bool {
+        let node = &self.nodes[index as usize];
+        if node.bb.distance_sq(p) > *limit {
+            return false;
+        }
+        match node.kind {
+            Kind::Children { start, count } => {
+                let (s, c) = (start as usize, count as usize);
+                self.children[s..s + c]
+                    .iter()
+                    .any(|&child| self.walk_node(child, p, limit, visit))
             }
-            match node.kind {
-                Kind::Children { start, count } => {
-                    let (s, c) = (start as usize, count as usize);
-                    stack[top..top + c].copy_from_slice(&self.children[s..s + c]);
-                    top += c;
-                }
-                Kind::Faces { start, count } => {
-                    let s = start as usize;
-                    for &k in &self.order[s..s + count as usize] {
-                        if self.boxes[k as usize].distance_sq(p) <= limit {
-                            let (stop, new_limit) = visit(k as usize);
-                            if stop {
-                                return;
-                            }
-                            limit = limit.min(new_limit);
+            Kind::Faces { start, count } => {
+                let s = start as usize;
+                for &k in &self.order[s..s + count as usize] {
+                    if self.boxes[k as usize].distance_sq(p) <= *limit {
+                        let (stop, new_limit) = visit(k as usize);
+                        if stop {
+                            return true;
                         }
+                        *limit = limit.min(new_limit);
                     }
                 }
+                false
             }
         }
     }
@@ -124,9 +136,14 @@ impl FaceIndex {
     /// node index.
     fn node(&mut self, items: &mut [u32], offset: usize, group: &[u32]) -> u32 {
         let boxes = &self.boxes;
-        let bb = items.iter().fold(Aabb::EMPTY, |acc, &k| acc.union(boxes[k as usize]));
+        let bb = items
+            .iter()
+            .fold(Aabb::EMPTY, |acc, &k| acc.union(boxes[k as usize]));
         let me = self.nodes.len();
-        let kind = Kind::Faces { start: offset as u32, count: items.len() as u32 };
+        let kind = Kind::Faces {
+            start: offset as u32,
+            count: items.len() as u32,
+        };
         self.nodes.push(Node { bb, kind });
         let groups = group_boxes(items, boxes, group);
         let parts: Vec<usize> = if groups.len() > GROUP_FANOUT {
@@ -149,7 +166,10 @@ impl FaceIndex {
         }
         let start = self.children.len() as u32;
         self.children.extend_from_slice(&kids);
-        self.nodes[me].kind = Kind::Children { start, count: kids.len() as u32 };
+        self.nodes[me].kind = Kind::Children {
+            start,
+            count: kids.len() as u32,
+        };
         me as u32
     }
 }
@@ -173,7 +193,9 @@ fn sort_by_group_centre(items: &mut [u32], groups: &[(u32, Aabb)], group: &[u32]
     let axis = longest_axis(groups.iter().map(|e| e.1.centre()));
     let key = |k: u32| {
         let g = group[k as usize];
-        let i = groups.binary_search_by_key(&g, |e| e.0).expect("group listed");
+        let i = groups
+            .binary_search_by_key(&g, |e| e.0)
+            .expect("group listed");
         (groups[i].1.centre()[axis], g)
     };
     items.sort_unstable_by(|&i, &j| {
@@ -184,7 +206,9 @@ fn sort_by_group_centre(items: &mut [u32], groups: &[(u32, Aabb)], group: &[u32]
 
 /// Positions in `items` (grouped) where a new group starts, the first excluded.
 fn group_starts(items: &[u32], group: &[u32]) -> Vec<usize> {
-    (1..items.len()).filter(|&i| group[items[i] as usize] != group[items[i - 1] as usize]).collect()
+    (1..items.len())
+        .filter(|&i| group[items[i] as usize] != group[items[i - 1] as usize])
+        .collect()
 }
 
 /// Orders `items` by group centre and returns the start of the median group.

@@ -11,7 +11,10 @@ pub struct Aabb {
 
 impl Aabb {
     /// The empty box (the identity of [`Aabb::union`]).
-    pub const EMPTY: Aabb = Aabb { min_m: [f64::INFINITY; 3], max_m: [f64::NEG_INFINITY; 3] };
+    pub const EMPTY: Aabb = Aabb {
+        min_m: [f64::INFINITY; 3],
+        max_m: [f64::NEG_INFINITY; 3],
+    };
 
     /// The bounding box of a triangle.
     pub fn of_triangle(a: V3, b: V3, c: V3) -> Aabb {
@@ -24,12 +27,10 @@ impl Aabb {
 
     /// The smallest box containing `self` and the point `p`.
     pub fn grown_to(self, p: V3) -> Aabb {
-        let mut r = self;
-        for k in 0..3 {
-            r.min_m[k] = r.min_m[k].min(p[k]);
-            r.max_m[k] = r.max_m[k].max(p[k]);
+        Aabb {
+            min_m: [0, 1, 2].map(|k| self.min_m[k].min(p[k])),
+            max_m: [0, 1, 2].map(|k| self.max_m[k].max(p[k])),
         }
-        r
     }
 
     /// The smallest box containing both boxes.
@@ -49,12 +50,9 @@ impl Aabb {
     /// Squared Euclidean distance from `p` to the box (0 inside), m².
     #[inline]
     pub fn distance_sq(&self, p: V3) -> f64 {
-        let mut s = 0.0;
-        for k in 0..3 {
-            let gap = (self.min_m[k] - p[k]).max(p[k] - self.max_m[k]).max(0.0);
-            s += gap * gap;
-        }
-        s
+        let gap = |k: usize| (self.min_m[k] - p[k]).max(p[k] - self.max_m[k]).max(0.0);
+        let (gx, gy, gz) = (gap(0), gap(1), gap(2));
+        gx * gx + gy * gy + gz * gz
     }
 }
 
@@ -65,7 +63,11 @@ pub fn point_segment_distance(p: V3, a: V3, b: V3) -> f64 {
     let ab = sub(b, a);
     let ap = sub(p, a);
     let len_sq = dot(ab, ab);
-    let t = if len_sq > 0.0 { (dot(ap, ab) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if len_sq > 0.0 {
+        (dot(ap, ab) / len_sq).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     norm([ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]])
 }
 

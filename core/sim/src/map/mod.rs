@@ -142,11 +142,11 @@ impl Map {
 
     /// Whether `p` lies outside the box of the range walls' centres (§3.1), strictly.
     ///
-    /// The box is the arena grown by half a wall thickness (0.5 % of the range) on each side, as
-    /// in the original (bug #18, kept). With no map at all every point is out of map, so φ_wall = 1
-    /// as in the original (bug #18, kept). Divergence (bug #18): an axis without a range is
-    /// unbounded here, whereas the original bounds it by the other walls' centres (z ∈ [0.5, 0.5]
-    /// for an empty z range, so that every agent counted as out of map).
+    /// As in the original (bug #18, kept as the metric's definition), the box is the arena grown
+    /// by half a wall thickness (0.5 % of the range) on each side, and with no map at all every
+    /// point is out of map, so that φ_wall = 1. Divergence (bug #18): an axis without a range
+    /// is unbounded here, whereas the original bounds it by the other walls' centres
+    /// (z ∈ [0.5, 0.5] for an empty z range, so that every agent counted as out of map).
     pub fn out_of_map(&self, p: V3) -> bool {
         if !self.active {
             return true;
@@ -166,7 +166,8 @@ impl Map {
     /// Whether some face lies at exact distance `< r_m` from `p` (§5.5).
     ///
     /// This is the original's collision test, kept as the metric's definition (bug #19): a point
-    /// deep inside a solid, farther than `r_m` from its faces, does not collide.
+    /// deep inside a solid, farther than `r_m` from its faces, does not collide. It takes one
+    /// point at a time, so the original's one-agent result shape (bug #27) cannot arise.
     pub fn collides(&self, p: V3, r_m: f64) -> bool {
         self.index.any_within(&self.faces, p, r_m)
     }
@@ -199,13 +200,15 @@ impl Map {
         self.obstacles.iter().enumerate().flat_map(move |(o, ob)| {
             let wall = self.walls.iter().find(|w| w.obstacle == o).copied();
             let first = ob.first_face as usize;
-            self.faces[first..first + ob.face_count as usize].iter().filter(move |f| match wall {
-                None => true,
-                Some(w) => {
-                    let off = |v: V3| (v[w.axis] - w.inner_m).abs();
-                    off(f.a_m) + off(f.b_m) + off(f.c_m) < INNER_FACE_TOL_M
-                }
-            })
+            self.faces[first..first + ob.face_count as usize]
+                .iter()
+                .filter(move |f| match wall {
+                    None => true,
+                    Some(w) => {
+                        let off = |v: V3| (v[w.axis] - w.inner_m).abs();
+                        off(f.a_m) + off(f.b_m) + off(f.c_m) < INNER_FACE_TOL_M
+                    }
+                })
         })
     }
 }

@@ -5,7 +5,9 @@ use std::collections::HashMap;
 
 use coflyers_abi::env::{Face, ShillAgent};
 
-use super::{Map, MapError, validate_shill};
+#[cfg(doc)]
+use super::MapError;
+use super::{Map, validate_shill};
 use crate::math::{V3, norm, normalize, sub};
 use crate::scenario::ShillParams;
 
@@ -28,11 +30,17 @@ const INSIDE_TOL: f64 = 1e-9;
 ///
 /// For the default map this gives 1204 shills: per wall 106 + 196 − 1 (the diagonal point where
 /// the wall's two triangles meet is kept once).
-pub fn generate_shills(map: &Map, p: &ShillParams) -> Result<Vec<ShillAgent>, MapError> {
+///
+/// # Panics
+/// If `p.activate` and the parameters are invalid (spacing not finite and > 0, dim not 2 or 3,
+/// height not finite); [`Map::from_params`] rejects them with a [`MapError`].
+pub fn generate_shills(map: &Map, p: &ShillParams) -> Vec<ShillAgent> {
     if !p.activate || !map.is_active() {
-        return Ok(Vec::new());
+        return Vec::new();
     }
-    validate_shill(p)?;
+    if let Err(e) = validate_shill(p) {
+        panic!("generate_shills: {e}");
+    }
     let mut candidates = Vec::new();
     for face in map.shill_source_faces() {
         if p.dim == 2 {
@@ -41,7 +49,7 @@ pub fn generate_shills(map: &Map, p: &ShillParams) -> Result<Vec<ShillAgent>, Ma
             grid_face(face, p.spacing_m, &mut candidates);
         }
     }
-    Ok(deduplicate(candidates, p.spacing_m))
+    deduplicate(candidates, p.spacing_m)
 }
 
 /// Appends the points of the cut of `face` by the plane z = `height_m` (dim 2).
@@ -77,7 +85,10 @@ fn cut_face(face: &Face, height_m: f64, spacing_m: f64, out: &mut Vec<ShillAgent
             let f = k as f64 / (count - 1) as f64;
             [p1[0] + f * (p2[0] - p1[0]), p1[1] + f * (p2[1] - p1[1])]
         };
-        out.push(ShillAgent { position_m: [x, y, height_m], direction });
+        out.push(ShillAgent {
+            position_m: [x, y, height_m],
+            direction,
+        });
     }
 }
 
@@ -98,9 +109,11 @@ fn grid_face(face: &Face, spacing_m: f64, out: &mut Vec<ShillAgent>) {
             if a / l1 + b / l2 > 1.0 + INSIDE_TOL {
                 continue;
             }
-            let position_m: V3 =
-                [0, 1, 2].map(|k| face.a_m[k] + a * e1[k] + b * e2[k]);
-            out.push(ShillAgent { position_m, direction: face.normal });
+            let position_m: V3 = [0, 1, 2].map(|k| face.a_m[k] + a * e1[k] + b * e2[k]);
+            out.push(ShillAgent {
+                position_m,
+                direction: face.normal,
+            });
         }
     }
 }
@@ -109,7 +122,9 @@ fn grid_face(face: &Face, spacing_m: f64, out: &mut Vec<ShillAgent>) {
 fn steps(length: f64, dr: f64) -> impl Iterator<Item = f64> {
     let n = (length / dr).floor() as usize;
     let last_short = (n as f64) * dr < length;
-    (0..=n).map(move |k| k as f64 * dr).chain(last_short.then_some(length))
+    (0..=n)
+        .map(move |k| k as f64 * dr)
+        .chain(last_short.then_some(length))
 }
 
 /// Keeps each point unless an earlier kept one is closer than `spacing_m / 2` and aligned

@@ -39,7 +39,11 @@ pub(crate) fn range_walls(
     let sized = ranges.map(|r| r.unwrap_or([0.0, 1.0]));
     let length = sized.map(|[lo, hi]| hi - lo);
     let mean = sized.map(|[lo, hi]| (lo + hi) / 2.0);
-    let mut out = RangeWalls { obstacles: Vec::new(), faces: Vec::new(), walls: Vec::new() };
+    let mut out = RangeWalls {
+        obstacles: Vec::new(),
+        faces: Vec::new(),
+        walls: Vec::new(),
+    };
     for (axis, range) in ranges.iter().enumerate() {
         let Some([lo, hi]) = *range else { continue };
         for upper in [false, true] {
@@ -58,7 +62,11 @@ pub(crate) fn range_walls(
             }
             let inner_m = if upper { hi } else { lo };
             let obstacle = first_obstacle + out.obstacles.len();
-            out.walls.push(Wall { axis, inner_m, obstacle });
+            out.walls.push(Wall {
+                axis,
+                inner_m,
+                obstacle,
+            });
             out.obstacles.push(ObstacleView {
                 id: WALL_ID,
                 is_static: 1,

@@ -1,39 +1,47 @@
-//! Four `f64` lanes, one per agent, so that the quadcopter code is written once per agent and
-//! compiled into SIMD over four agents.
+//! [`LANES`] `f64` lanes, one per agent, so that the quadcopter code is written once per agent
+//! and compiled into SIMD over a group of agents.
 //!
 //! Every operation is the plain IEEE operation per lane (no fused multiply-add, no
-//! reassociation), so a vectorised build gives bit-for-bit the results of a scalar one.
+//! reassociation), so a vectorised build gives bit-for-bit the results of a scalar one. Sixteen
+//! lanes are two AVX-512 or four AVX2 registers per value: the independent registers hide the
+//! latency of the long dependency chains (division, square root, polynomials).
 
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// Agents per SIMD group.
-pub const LANES: usize = 4;
+pub const LANES: usize = 16;
 
-/// Four lanes of `f64`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C, align(32))]
-pub struct F4(pub [f64; LANES]);
+/// One `f64` per lane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Wide(pub [f64; LANES]);
 
-/// Four lane conditions.
+/// One condition per lane.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct M4(pub [bool; LANES]);
+pub struct WideMask(pub [bool; LANES]);
 
-#[inline(always)]
-fn map(a: F4, f: impl Fn(f64) -> f64) -> F4 {
-    F4([f(a.0[0]), f(a.0[1]), f(a.0[2]), f(a.0[3])])
+impl Default for Wide {
+    fn default() -> Self {
+        Self::ZERO
+    }
 }
 
 #[inline(always)]
-fn zip(a: F4, b: F4, f: impl Fn(f64, f64) -> f64) -> F4 {
-    F4([f(a.0[0], b.0[0]), f(a.0[1], b.0[1]), f(a.0[2], b.0[2]), f(a.0[3], b.0[3])])
+fn map(a: Wide, f: impl Fn(f64) -> f64) -> Wide {
+    Wide(std::array::from_fn(|k| f(a.0[k])))
 }
 
 #[inline(always)]
-fn cmp(a: F4, b: F4, f: impl Fn(f64, f64) -> bool) -> M4 {
-    M4([f(a.0[0], b.0[0]), f(a.0[1], b.0[1]), f(a.0[2], b.0[2]), f(a.0[3], b.0[3])])
+fn zip(a: Wide, b: Wide, f: impl Fn(f64, f64) -> f64) -> Wide {
+    Wide(std::array::from_fn(|k| f(a.0[k], b.0[k])))
 }
 
-impl F4 {
+#[inline(always)]
+fn cmp(a: Wide, b: Wide, f: impl Fn(f64, f64) -> bool) -> WideMask {
+    WideMask(std::array::from_fn(|k| f(a.0[k], b.0[k])))
+}
+
+impl Wide {
     pub const ZERO: Self = Self([0.0; LANES]);
     pub const ONE: Self = Self([1.0; LANES]);
 
@@ -61,100 +69,105 @@ impl F4 {
 
     /// Lane-wise `if m { a } else { b }`.
     #[inline(always)]
-    pub fn select(m: M4, a: Self, b: Self) -> Self {
-        let s = |k: usize| if m.0[k] { a.0[k] } else { b.0[k] };
-        Self([s(0), s(1), s(2), s(3)])
+    pub fn select(m: WideMask, a: Self, b: Self) -> Self {
+        Self(std::array::from_fn(|k| if m.0[k] { a.0[k] } else { b.0[k] }))
     }
 
     /// `self` where `keep`, else 0 (a masked-out row).
     #[inline(always)]
-    pub fn keep(self, keep: M4) -> Self {
+    pub fn keep(self, keep: WideMask) -> Self {
         Self::select(keep, self, Self::ZERO)
     }
 
-    /// Clamps to [lo, hi] by comparisons (a NaN lane stays NaN).
+    /// MATLAB's `min(max(x, lo), hi)`: a NaN lane gives `lo` (MATLAB's max ignores NaN).
     #[inline(always)]
     pub fn clamp(self, lo: Self, hi: Self) -> Self {
-        let x = Self::select(self.lt(lo), lo, self);
-        Self::select(x.gt(hi), hi, x)
+        let x = Self::select(self.gt(lo), self, lo);
+        Self::select(x.lt(hi), x, hi)
     }
 
     #[inline(always)]
-    pub fn lt(self, o: Self) -> M4 {
+    pub fn lt(self, o: Self) -> WideMask {
         cmp(self, o, |a, b| a < b)
     }
 
     #[inline(always)]
-    pub fn gt(self, o: Self) -> M4 {
+    pub fn gt(self, o: Self) -> WideMask {
         cmp(self, o, |a, b| a > b)
     }
 
     #[inline(always)]
-    pub fn le(self, o: Self) -> M4 {
+    pub fn le(self, o: Self) -> WideMask {
         cmp(self, o, |a, b| a <= b)
     }
 
     #[inline(always)]
-    pub fn eq(self, o: Self) -> M4 {
+    pub fn eq(self, o: Self) -> WideMask {
         cmp(self, o, |a, b| a == b)
     }
 
     /// Lanes whose sign bit is set (including −0 and negative NaNs).
     #[inline(always)]
-    pub fn sign_negative(self) -> M4 {
-        M4(self.0.map(f64::is_sign_negative))
+    pub fn sign_negative(self) -> WideMask {
+        WideMask(self.0.map(f64::is_sign_negative))
     }
 }
 
-impl M4 {
+impl WideMask {
     #[inline(always)]
     pub fn or(self, o: Self) -> Self {
-        Self([self.0[0] | o.0[0], self.0[1] | o.0[1], self.0[2] | o.0[2], self.0[3] | o.0[3]])
+        Self(std::array::from_fn(|k| self.0[k] | o.0[k]))
     }
 
     #[inline(always)]
     pub fn and(self, o: Self) -> Self {
-        Self([self.0[0] & o.0[0], self.0[1] & o.0[1], self.0[2] & o.0[2], self.0[3] & o.0[3]])
+        Self(std::array::from_fn(|k| self.0[k] & o.0[k]))
     }
 
     #[inline(always)]
     pub fn not(self) -> Self {
-        Self([!self.0[0], !self.0[1], !self.0[2], !self.0[3]])
+        Self(self.0.map(|b| !b))
+    }
+
+    /// True if every lane is set.
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        self.0.iter().fold(true, |a, &b| a & b)
     }
 
     /// True if any lane is set.
     #[inline(always)]
     pub fn any(self) -> bool {
-        (self.0[0] | self.0[1]) | (self.0[2] | self.0[3])
+        self.0.iter().fold(false, |a, &b| a | b)
     }
 }
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $atr:ident, $af:ident, $op:tt) => {
-        impl $tr for F4 {
-            type Output = F4;
+        impl $tr for Wide {
+            type Output = Wide;
             #[inline(always)]
-            fn $f(self, o: F4) -> F4 {
+            fn $f(self, o: Wide) -> Wide {
                 zip(self, o, |a, b| a $op b)
             }
         }
-        impl $tr<f64> for F4 {
-            type Output = F4;
+        impl $tr<f64> for Wide {
+            type Output = Wide;
             #[inline(always)]
-            fn $f(self, o: f64) -> F4 {
+            fn $f(self, o: f64) -> Wide {
                 map(self, |a| a $op o)
             }
         }
-        impl $tr<F4> for f64 {
-            type Output = F4;
+        impl $tr<Wide> for f64 {
+            type Output = Wide;
             #[inline(always)]
-            fn $f(self, o: F4) -> F4 {
+            fn $f(self, o: Wide) -> Wide {
                 map(o, |b| self $op b)
             }
         }
-        impl $atr for F4 {
+        impl $atr for Wide {
             #[inline(always)]
-            fn $af(&mut self, o: F4) {
+            fn $af(&mut self, o: Wide) {
                 *self = *self $op o;
             }
         }
@@ -166,10 +179,10 @@ binop!(Sub, sub, SubAssign, sub_assign, -);
 binop!(Mul, mul, MulAssign, mul_assign, *);
 binop!(Div, div, DivAssign, div_assign, /);
 
-impl Neg for F4 {
-    type Output = F4;
+impl Neg for Wide {
+    type Output = Wide;
     #[inline(always)]
-    fn neg(self) -> F4 {
+    fn neg(self) -> Wide {
         map(self, |a| -a)
     }
 }
@@ -178,20 +191,32 @@ impl Neg for F4 {
 mod tests {
     use super::*;
 
+    fn w(v: [f64; 4]) -> Wide {
+        let mut x = Wide::ZERO;
+        x.0[..4].copy_from_slice(&v);
+        x
+    }
+
+    fn m(v: [bool; 4]) -> WideMask {
+        let mut x = WideMask::default();
+        x.0[..4].copy_from_slice(&v);
+        x
+    }
+
     #[test]
     fn lane_ops() {
-        let a = F4([1.0, -2.0, 3.0, f64::NAN]);
-        let b = F4::splat(2.0);
+        let a = w([1.0, -2.0, 3.0, f64::NAN]);
+        let b = Wide::splat(2.0);
         assert_eq!((a + b).0[..3], [3.0, 0.0, 5.0]);
         assert_eq!((a * 2.0).0[..3], [2.0, -4.0, 6.0]);
         assert_eq!((1.0 - a).0[..3], [0.0, 3.0, -2.0]);
-        let c = a.clamp(F4::splat(-1.0), F4::splat(2.5));
-        assert_eq!(c.0[..3], [1.0, -1.0, 2.5]);
-        assert!(c.0[3].is_nan(), "clamp keeps NaN");
-        assert_eq!(a.lt(b), M4([true, true, false, false]));
-        assert_eq!(F4::select(M4([true, false, true, false]), a, b).0[..3], [1.0, 2.0, 3.0]);
-        assert_eq!(a.keep(M4([false, true, false, false])).0[..2], [0.0, -2.0]);
-        assert!(F4([0.0, -0.0, 1.0, -1.0]).sign_negative() == M4([false, true, false, true]));
-        assert!(M4([false, false, true, false]).any() && !M4::default().any());
+        let c = a.clamp(Wide::splat(-1.0), Wide::splat(2.5));
+        assert_eq!(c.0[..4], [1.0, -1.0, 2.5, -1.0], "NaN → lo, as MATLAB's min(max(·))");
+        assert_eq!(a.lt(b).0[..4], [true, true, false, false]);
+        assert_eq!(Wide::select(m([true, false, true, false]), a, b).0[..3], [1.0, 2.0, 3.0]);
+        assert_eq!(a.keep(m([false, true, false, false])).0[..2], [0.0, -2.0]);
+        assert_eq!(w([0.0, -0.0, 1.0, -1.0]).sign_negative().0[..4], [false, true, false, true]);
+        assert!(m([false, false, true, false]).any() && !WideMask::default().any());
+        assert!(WideMask([true; LANES]).all() && !m([true; 4]).all());
     }
 }

@@ -5,6 +5,7 @@
 //! deliberately differs are documented on the function concerned, with the spec's bug number.
 
 pub mod euler;
+pub mod lanes;
 pub mod masks;
 pub mod params;
 pub mod pid;

@@ -94,9 +94,9 @@ impl PointMassRotationSwarm {
         }
     }
 
-    /// Positions, for the periodic wrap.
-    pub(crate) fn positions_mut(&mut self) -> impl Iterator<Item = &mut [f64]> {
-        self.agents.iter_mut().map(|a| &mut a.position_m[..])
+    /// Applies `f` to every agent's position (for the periodic wrap).
+    pub(crate) fn for_each_position(&mut self, f: impl FnMut(&mut V3)) {
+        self.agents.iter_mut().map(|a| &mut a.position_m).for_each(f);
     }
 
     /// x, y, z, vx, vy, vz of agent `i`; returns 6.

@@ -118,11 +118,8 @@ impl MotionSwarm {
         if axes_mask & 0b111 == 0 {
             return;
         }
-        each!(self, m => {
-            for x in m.positions_mut() {
-                wrap_once(x, min_m, max_m, axes_mask);
-            }
-        })
+        let wrap = |x: &mut [f64; 3]| wrap_once(x, min_m, max_m, axes_mask);
+        each!(self, m => m.for_each_position(wrap))
     }
 
     /// The full internal state of agent `i` in the original's row order (6 rows: x y z vx vy vz;
@@ -146,7 +143,7 @@ impl MotionSwarm {
 
 /// One wrap of position `x` (3 rows) into the box on the axes of `axes_mask`.
 #[inline]
-fn wrap_once(x: &mut [f64], min_m: V3, max_m: V3, axes_mask: u32) {
+fn wrap_once(x: &mut V3, min_m: V3, max_m: V3, axes_mask: u32) {
     for k in 0..3 {
         if axes_mask & (1 << k) != 0 {
             let span = max_m[k] - min_m[k];

@@ -1,12 +1,14 @@
 //! The quadcopter's outer controller `qm_control`: cascaded position/velocity PID, feed-forward
-//! masks, limits and the map to attitude + thrust commands (spec §4.3 steps 1–8).
+//! masks, limits and the map to attitude + thrust commands (spec §4.3 steps 1–8), a lane group
+//! of drones at a time.
 
 use coflyers_abi::UpperCommand;
 
 use super::super::euler::{ZxyEuler, wrap_pi};
+use super::super::lanes::{Wide, WideMask};
 use super::super::masks::BottomMask;
 use super::super::params::QuadcopterParams;
-use super::super::pid::{PidGains, PidMemory};
+use super::super::pid::{PidClock, PidGains, PidMemory};
 
 /// Controller constants derived once from the parameters.
 #[derive(Clone, Debug)]
@@ -14,151 +16,162 @@ pub(super) struct Controller {
     pos: PidGains<4>,
     vel: PidGains<3>,
     v_max_h: f64,
-    v_max_v: f64,
-    yaw_rate_max: f64,
+    v_max_v: Wide,
+    yaw_rate_max: Wide,
     a_max_h: f64,
-    a_max_v: f64,
-    euler_max: f64,
-    thrust_max: f64,
-    gravity: f64,
-    mass: f64,
+    a_max_v: Wide,
+    euler_max: Wide,
+    thrust_max: Wide,
+    gravity: Wide,
+    inv_gravity: Wide,
+    mass: Wide,
 }
 
-/// The PID memories of one agent.
+/// The PID memories of a lane group.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(super) struct ControlMemory {
     pos: PidMemory<4>,
     vel: PidMemory<3>,
 }
 
-/// Clamps `x` to [−max, max]; never panics (a NaN `x` gives −max, like MATLAB's max/min).
-#[inline]
-fn clamp_sym(x: f64, max: f64) -> f64 {
-    x.max(-max).min(max)
+/// One lane group's upper commands with their masks applied to the feed-forward rows.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct ControlInput {
+    /// Desired x, y, z (m) and yaw (rad).
+    target: [Wide; 4],
+    /// Velocity feed-forward vx, vy, vz (m/s) and yaw rate (rad/s), already masked.
+    vel_ff: [Wide; 4],
+    /// Acceleration feed-forward ax, ay, az (m/s²) and yaw acceleration (rad/s²), already masked.
+    acc_ff: [Wide; 4],
+    /// Bit 0: keep the horizontal (and yaw) position-PID output.
+    h_pos: WideMask,
+    /// Bit 3: keep the vertical position-PID output.
+    v_pos: WideMask,
+    /// Bit 0 or 1: keep the horizontal velocity-PID output (and the yaw rate).
+    h_any: WideMask,
+    /// Bit 3 or 4: keep the vertical velocity-PID output.
+    v_any: WideMask,
 }
 
-/// Scales (x, y) down to norm `max` if longer.
-#[inline]
-fn cap_xy(x: &mut f64, y: &mut f64, max: f64) {
-    let n = (*x * *x + *y * *y).sqrt();
-    if n > max {
-        let k = max / n;
-        *x *= k;
-        *y *= k;
+impl ControlInput {
+    /// Sets lane `l` from command `c` under mask `m`.
+    ///
+    /// Divergence (bug #12): the vertical velocity feed-forward is masked by bit 4 (vertical
+    /// velocity), not bit 3, so mode 6 keeps its commanded vz (mode 7 drops its vz, which the
+    /// shipped algorithms set to 0). Kept as in the original: the yaw-rate feed-forward follows
+    /// bit 1, the yaw acceleration (row 12) is added to the yaw rate under bit 2.
+    #[inline]
+    pub(super) fn set_lane(&mut self, l: usize, m: BottomMask, c: &UpperCommand) {
+        let r = c.rows();
+        let on = |b: bool, x: f64| if b { x } else { 0.0 };
+        for k in 0..4 {
+            self.target[k].0[l] = r[k];
+        }
+        self.vel_ff[0].0[l] = on(m.h_vel(), r[4]);
+        self.vel_ff[1].0[l] = on(m.h_vel(), r[5]);
+        self.vel_ff[2].0[l] = on(m.v_vel(), r[6]);
+        self.vel_ff[3].0[l] = on(m.h_vel(), r[7]);
+        self.acc_ff[0].0[l] = on(m.h_acc(), r[8]);
+        self.acc_ff[1].0[l] = on(m.h_acc(), r[9]);
+        self.acc_ff[2].0[l] = on(m.v_acc(), r[10]);
+        self.acc_ff[3].0[l] = on(m.h_acc(), r[11]);
+        self.h_pos.0[l] = m.h_pos();
+        self.v_pos.0[l] = m.v_pos();
+        self.h_any.0[l] = m.h_pos() || m.h_vel();
+        self.v_any.0[l] = m.v_pos() || m.v_vel();
     }
+}
+
+/// Scales (x, y) down to norm `max` where longer (per lane).
+#[inline(always)]
+fn cap_xy(x: &mut Wide, y: &mut Wide, max: f64) {
+    let n2 = *x * *x + *y * *y;
+    // Fast path: no lane can exceed (√n2 ≤ max follows from n2 ≤ max²·(1 − 1e-9)).
+    if !n2.gt(Wide::splat(max * max * (1.0 - 1e-9))).any() {
+        return;
+    }
+    let n = n2.sqrt();
+    let over = n.gt(Wide::splat(max));
+    let k = Wide::splat(max) / Wide::select(over, n, Wide::ONE);
+    *x = Wide::select(over, *x * k, *x);
+    *y = Wide::select(over, *y * k, *y);
+}
+
+/// The yaw error ψ_d − ψ wrapped to [−π, π] (per lane; the wrap is rarely needed).
+#[inline(always)]
+fn yaw_error(target: Wide, yaw: Wide) -> Wide {
+    let e = target - yaw;
+    let pi = Wide::splat(std::f64::consts::PI);
+    if e.abs().gt(pi).any() {
+        return Wide(e.0.map(wrap_pi));
+    }
+    e
 }
 
 impl Controller {
     pub(super) fn new(p: &QuadcopterParams) -> Self {
         Self {
-            pos: PidGains {
-                kp: p.kp_pos,
-                ki: p.ki_pos,
-                kd: p.kd_pos,
-                cd_filter: p.cd_filter_pos,
-                lb: p.lb_pos_pid,
-                ub: p.ub_pos_pid,
-            },
-            vel: PidGains {
-                kp: p.kp_vel,
-                ki: p.ki_vel,
-                kd: p.kd_vel,
-                cd_filter: p.cd_filter_vel,
-                lb: p.lb_vel_pid,
-                ub: p.ub_vel_pid,
-            },
+            pos: PidGains::new(p.kp_pos, p.ki_pos, p.kd_pos, p.cd_filter_pos, p.lb_pos_pid, p.ub_pos_pid),
+            vel: PidGains::new(p.kp_vel, p.ki_vel, p.kd_vel, p.cd_filter_vel, p.lb_vel_pid, p.ub_vel_pid),
             v_max_h: p.v_max_h,
-            v_max_v: p.v_max_v,
-            yaw_rate_max: p.yaw_rate_max,
+            v_max_v: Wide::splat(p.v_max_v),
+            yaw_rate_max: Wide::splat(p.yaw_rate_max),
             a_max_h: p.a_max_h,
-            a_max_v: p.a_max_v,
-            euler_max: p.euler_max,
-            thrust_max: p.thrust_max,
-            gravity: p.gravity,
-            mass: p.mass,
+            a_max_v: Wide::splat(p.a_max_v),
+            euler_max: Wide::splat(p.euler_max),
+            thrust_max: Wide::splat(p.thrust_max),
+            gravity: Wide::splat(p.gravity),
+            inv_gravity: Wide::splat(1.0 / p.gravity),
+            mass: Wide::splat(p.mass),
         }
     }
 
-    /// The bottom command [yaw rate (rad/s), roll (rad), pitch (rad), thrust (N)] of one agent
-    /// at position `x` (m), velocity `v` (m/s) and attitude `att`, with mask `m` and the PID
-    /// time step `period_s`.
+    /// The bottom commands [yaw rate (rad/s), roll (rad), pitch (rad), thrust (N)] of a lane
+    /// group at positions `x` (m), velocities `v` (m/s) and attitudes `att`.
     ///
-    /// Divergences from the original, none of which changes the reference trace:
-    /// * bug #12: the vertical velocity feed-forward is masked by bit 4 (vertical velocity), not
-    ///   bit 3, so mode 6 keeps its commanded vz (mode 7 drops its vz, which is 0 there);
-    /// * the yaw error is wrapped to [−π, π];
-    /// * bug #13: the PID memory is per agent (see [`PidMemory`]).
-    ///
-    /// Kept as in the original: without bit 0 the position PID's yaw-rate output is dropped too
-    /// (mode 7 does not hold yaw), the yaw-rate feed-forward follows bit 1, the yaw
-    /// acceleration (row 12) is added to the yaw rate under bit 2, no anti-windup.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
+    /// Divergences from the original, neither of which changes the reference trace: the yaw
+    /// error is wrapped to [−π, π]; the PID memory is per drone (bug #13, see [`PidMemory`]).
+    /// Kept as in the original: without bit 0 the position PID's yaw-rate output is dropped
+    /// too (mode 7 does not hold yaw); no anti-windup. Divisions by g are multiplications by
+    /// 1/g (within an ulp).
+    #[inline(always)]
     pub(super) fn command(
         &self,
         mem: &mut ControlMemory,
         reset: bool,
-        period_s: f64,
-        m: BottomMask,
-        x: &[f64],
-        v: &[f64],
+        clock: &PidClock,
+        inp: &ControlInput,
+        x: &[Wide],
+        v: &[Wide],
         att: &ZxyEuler,
-        c: &UpperCommand,
-    ) -> [f64; 4] {
-        let e_p = [
-            c.position_m[0] - x[0],
-            c.position_m[1] - x[1],
-            c.position_m[2] - x[2],
-            wrap_pi(c.yaw_rad - att.yaw_rad),
-        ];
-        let u = mem.pos.update(&self.pos, e_p, reset, period_s);
-        let mut vc = if m.h_pos() { u } else { [0.0, 0.0, u[2], 0.0] };
-        if !m.v_pos() {
-            vc[2] = 0.0;
-        }
-        if m.h_vel() {
-            vc[0] += c.velocity_mps[0];
-            vc[1] += c.velocity_mps[1];
-            vc[3] += c.yaw_rate_radps;
-        }
-        if m.v_vel() {
-            vc[2] += c.velocity_mps[2];
-        }
-        let [mut vx, mut vy, vz, yr] = vc;
+    ) -> [Wide; 4] {
+        let t = &inp.target;
+        let e_p = [t[0] - x[0], t[1] - x[1], t[2] - x[2], yaw_error(t[3], att.yaw_rad)];
+        let u = mem.pos.update(&self.pos, e_p, reset, clock);
+        let ff = &inp.vel_ff;
+        let mut vx = u[0].keep(inp.h_pos) + ff[0];
+        let mut vy = u[1].keep(inp.h_pos) + ff[1];
+        let vz = u[2].keep(inp.v_pos) + ff[2];
+        let yr = u[3].keep(inp.h_pos) + ff[3];
         cap_xy(&mut vx, &mut vy, self.v_max_h);
-        let vz = clamp_sym(vz, self.v_max_v);
-        
-        let yr = clamp_sym(yr, self.yaw_rate_max);
+        let vz = vz.clamp(-self.v_max_v, self.v_max_v);
+        let yr = yr.clamp(-self.yaw_rate_max, self.yaw_rate_max);
 
         let e_v = [vx - v[0], vy - v[1], vz - v[2]];
-        let a = mem.vel.update(&self.vel, e_v, reset, period_s);
-        let mut ac = [a[0], a[1], a[2], yr];
-        if !(m.h_pos() || m.h_vel()) {
-            ac[0] = 0.0;
-            ac[1] = 0.0;
-            ac[3] = 0.0;
-        }
-        if !(m.v_pos() || m.v_vel()) {
-            ac[2] = 0.0;
-        }
-        if m.h_acc() {
-            ac[0] += c.acceleration_mps2[0];
-            ac[1] += c.acceleration_mps2[1];
-            ac[3] += c.yaw_acceleration_radps2;
-        }
-        if m.v_acc() {
-            ac[2] += c.acceleration_mps2[2];
-        }
-        let [mut ax, mut ay, az, yaw_rate] = ac;
+        let a = mem.vel.update(&self.vel, e_v, reset, clock);
+        let ff = &inp.acc_ff;
+        let mut ax = a[0].keep(inp.h_any) + ff[0];
+        let mut ay = a[1].keep(inp.h_any) + ff[1];
+        let az = a[2].keep(inp.v_any) + ff[2];
+        let yaw_rate = yr.keep(inp.h_any) + ff[3];
         cap_xy(&mut ax, &mut ay, self.a_max_h);
-        let az = clamp_sym(az, self.a_max_v);
+        let az = az.clamp(-self.a_max_v, self.a_max_v);
 
-        let g = self.gravity;
-        let (s, co) = (att.sin_yaw, att.cos_yaw);
+        let (s, c) = (att.sin_yaw, att.cos_yaw);
         let em = self.euler_max;
-        let roll = clamp_sym((ax * s - ay * co) / g, em);
-        let pitch = clamp_sym((ax * co + ay * s) / g, em);
-        let thrust = clamp_sym((az + g) * self.mass, self.thrust_max);
+        let roll = ((ax * s - ay * c) * self.inv_gravity).clamp(-em, em);
+        let pitch = ((ax * c + ay * s) * self.inv_gravity).clamp(-em, em);
+        let thrust = ((az + self.gravity) * self.mass).clamp(-self.thrust_max, self.thrust_max);
         [yaw_rate, roll, pitch, thrust]
     }
 }
