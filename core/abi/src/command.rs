@@ -71,8 +71,18 @@ impl UpperCommand {
     pub fn rows(&self) -> [f64; 12] {
         let (p, v, a) = (self.position_m, self.velocity_mps, self.acceleration_mps2);
         [
-            p[0], p[1], p[2], self.yaw_rad, v[0], v[1], v[2], self.yaw_rate_radps, a[0], a[1],
-            a[2], self.yaw_acceleration_radps2,
+            p[0],
+            p[1],
+            p[2],
+            self.yaw_rad,
+            v[0],
+            v[1],
+            v[2],
+            self.yaw_rate_radps,
+            a[0],
+            a[1],
+            a[2],
+            self.yaw_acceleration_radps2,
         ]
     }
 

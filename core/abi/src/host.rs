@@ -20,15 +20,36 @@ use crate::vtable::{ABI_VERSION, CreateInfo, PluginVTable, Status, StepInput, St
 /// Why a vtable or an instance was refused.
 #[derive(Clone, Copy, Debug)]
 pub enum HostError {
-    AbiVersion { plugin: u32, host: u32 },
-    VTableSize { plugin: u32, host: u32 },
-    LayoutHash { plugin: u64, host: u64 },
-    ParamCount { given: usize, declared: usize },
+    AbiVersion {
+        plugin: u32,
+        host: u32,
+    },
+    VTableSize {
+        plugin: u32,
+        host: u32,
+    },
+    LayoutHash {
+        plugin: u64,
+        host: u64,
+    },
+    ParamCount {
+        given: usize,
+        declared: usize,
+    },
     /// A plugin call failed with this status and message.
-    Plugin { status: Status, message: ErrorText },
+    Plugin {
+        status: Status,
+        message: ErrorText,
+    },
     /// Output size does not match the agent count.
-    BufferMismatch { agents: usize, commands: usize },
-    TooManyAgents { agents: usize, capacity: usize },
+    BufferMismatch {
+        agents: usize,
+        commands: usize,
+    },
+    TooManyAgents {
+        agents: usize,
+        capacity: usize,
+    },
 }
 
 impl fmt::Display for HostError {
@@ -45,7 +66,10 @@ impl fmt::Display for HostError {
                 "plugin layout hash {plugin:#018x} differs from host {host:#018x} (built against another coflyers-abi)"
             ),
             Self::ParamCount { given, declared } => {
-                write!(f, "{given} parameter values given, plugin declares {declared}")
+                write!(
+                    f,
+                    "{given} parameter values given, plugin declares {declared}"
+                )
             }
             Self::Plugin { status, message } => {
                 let kind = match *status {
@@ -64,7 +88,10 @@ impl fmt::Display for HostError {
                 write!(f, "{agents} agents but {commands} command slots")
             }
             Self::TooManyAgents { agents, capacity } => {
-                write!(f, "{agents} agents exceed the capacity of {capacity} given at create")
+                write!(
+                    f,
+                    "{agents} agents exceed the capacity of {capacity} given at create"
+                )
             }
         }
     }
@@ -75,14 +102,23 @@ impl core::error::Error for HostError {}
 /// Checks that a vtable was built against this crate's ABI.
 pub fn check_vtable(vt: &PluginVTable) -> Result<(), HostError> {
     if vt.abi_version != ABI_VERSION {
-        return Err(HostError::AbiVersion { plugin: vt.abi_version, host: ABI_VERSION });
+        return Err(HostError::AbiVersion {
+            plugin: vt.abi_version,
+            host: ABI_VERSION,
+        });
     }
     let host_size = core::mem::size_of::<PluginVTable>() as u32;
     if vt.vtable_size != host_size {
-        return Err(HostError::VTableSize { plugin: vt.vtable_size, host: host_size });
+        return Err(HostError::VTableSize {
+            plugin: vt.vtable_size,
+            host: host_size,
+        });
     }
     if vt.layout_hash != LAYOUT_HASH {
-        return Err(HostError::LayoutHash { plugin: vt.layout_hash, host: LAYOUT_HASH });
+        return Err(HostError::LayoutHash {
+            plugin: vt.layout_hash,
+            host: LAYOUT_HASH,
+        });
     }
     Ok(())
 }
@@ -131,7 +167,10 @@ impl PluginInstance {
         let vt = unsafe { &*vtable };
         check_vtable(vt)?;
         if params.len() != vt.n_params as usize {
-            return Err(HostError::ParamCount { given: params.len(), declared: vt.n_params as usize });
+            return Err(HostError::ParamCount {
+                given: params.len(),
+                declared: vt.n_params as usize,
+            });
         }
         let info = CreateInfo {
             params: params.as_ptr(),
@@ -147,7 +186,11 @@ impl PluginInstance {
         if status != Status::OK || instance.is_null() {
             return Err(HostError::Plugin { status, message });
         }
-        Ok(Self { vtable, instance, capacity })
+        Ok(Self {
+            vtable,
+            instance,
+            capacity,
+        })
     }
 
     fn vt(&self) -> &PluginVTable {
@@ -189,7 +232,10 @@ impl PluginInstance {
         out: &mut [UpperCommand],
     ) -> Result<(), HostError> {
         if agents.len() != out.len() {
-            return Err(HostError::BufferMismatch { agents: agents.len(), commands: out.len() });
+            return Err(HostError::BufferMismatch {
+                agents: agents.len(),
+                commands: out.len(),
+            });
         }
         if agents.len() > self.capacity.max_agents {
             return Err(HostError::TooManyAgents {
@@ -227,42 +273,74 @@ impl PluginInstance {
         if status == Status::OK {
             Ok(())
         } else {
-            Err(HostError::Plugin { status, message: output.error })
+            Err(HostError::Plugin {
+                status,
+                message: output.error,
+            })
         }
     }
 
     /// Replaces the parameters of the live instance.
     pub fn set_params(&mut self, params: &[f64]) -> Result<(), HostError> {
         let Some(f) = self.vt().set_params else {
-            return Err(HostError::Plugin { status: Status::UNSUPPORTED, message: ErrorText::default() });
+            return Err(HostError::Plugin {
+                status: Status::UNSUPPORTED,
+                message: ErrorText::default(),
+            });
         };
         let mut message = ErrorText::default();
         // SAFETY: valid pointers for the call.
-        let status = unsafe { f(self.instance, params.as_ptr(), params.len() as u32, &mut message) };
-        if status == Status::OK { Ok(()) } else { Err(HostError::Plugin { status, message }) }
+        let status = unsafe {
+            f(
+                self.instance,
+                params.as_ptr(),
+                params.len() as u32,
+                &mut message,
+            )
+        };
+        if status == Status::OK {
+            Ok(())
+        } else {
+            Err(HostError::Plugin { status, message })
+        }
     }
 
     /// Saves internal state into `buf`; `Ok(None)` if the plugin is stateless.
     pub fn save_state(&mut self, buf: &mut [u8]) -> Result<Option<usize>, HostError> {
-        let Some(f) = self.vt().save_state else { return Ok(None) };
+        let Some(f) = self.vt().save_state else {
+            return Ok(None);
+        };
         let mut len = 0usize;
         // SAFETY: valid pointers for the call.
         let status = unsafe { f(self.instance, buf.as_mut_ptr(), buf.len(), &mut len) };
         match status {
             Status::OK => Ok(Some(len.min(buf.len()))),
             Status::UNSUPPORTED => Ok(None),
-            s => Err(HostError::Plugin { status: s, message: ErrorText::default() }),
+            s => Err(HostError::Plugin {
+                status: s,
+                message: ErrorText::default(),
+            }),
         }
     }
 
     /// Restores state saved by [`PluginInstance::save_state`].
     pub fn restore_state(&mut self, buf: &[u8]) -> Result<(), HostError> {
         let Some(f) = self.vt().restore_state else {
-            return Err(HostError::Plugin { status: Status::UNSUPPORTED, message: ErrorText::default() });
+            return Err(HostError::Plugin {
+                status: Status::UNSUPPORTED,
+                message: ErrorText::default(),
+            });
         };
         // SAFETY: valid pointers for the call.
         let status = unsafe { f(self.instance, buf.as_ptr(), buf.len()) };
-        if status == Status::OK { Ok(()) } else { Err(HostError::Plugin { status, message: ErrorText::default() }) }
+        if status == Status::OK {
+            Ok(())
+        } else {
+            Err(HostError::Plugin {
+                status,
+                message: ErrorText::default(),
+            })
+        }
     }
 }
 

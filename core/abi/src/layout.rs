@@ -4,7 +4,9 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use crate::command::UpperCommand;
-use crate::env::{ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView};
+use crate::env::{
+    ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView,
+};
 use crate::observation::AgentObservation;
 use crate::params::ParamSpec;
 use crate::random::RandomSource;

@@ -3,11 +3,13 @@
 //! every plugin crate enables).
 
 use crate::command::UpperCommand;
-use crate::env::{ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView};
+use crate::env::{
+    ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView,
+};
 use crate::observation::AgentObservation;
 use crate::params::ParamSpec;
 use crate::random::RandomSource;
-use crate::vtable::{StepInput, Status};
+use crate::vtable::{Status, StepInput};
 
 /// Fixed capacities the host guarantees at `create`, so `step` never needs to allocate.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -27,17 +29,26 @@ pub struct StepError {
 impl StepError {
     /// A plain error with a message.
     pub const fn msg(message: &'static str) -> Self {
-        Self { status: Status::ERROR, message }
+        Self {
+            status: Status::ERROR,
+            message,
+        }
     }
 
     /// The host passed unusable input.
     pub const fn invalid_input(message: &'static str) -> Self {
-        Self { status: Status::INVALID_INPUT, message }
+        Self {
+            status: Status::INVALID_INPUT,
+            message,
+        }
     }
 
     /// The optional operation is not implemented.
     pub const fn unsupported() -> Self {
-        Self { status: Status::UNSUPPORTED, message: "operation not supported" }
+        Self {
+            status: Status::UNSUPPORTED,
+            message: "operation not supported",
+        }
     }
 }
 
@@ -148,7 +159,13 @@ impl<'a> Input<'a> {
         unsafe {
             let n = input.n_agents as usize;
             let env = if input.env.is_null() {
-                Env { arena: ArenaView::default(), shills: &[], obstacles: &[], faces: &[], terrain: None }
+                Env {
+                    arena: ArenaView::default(),
+                    shills: &[],
+                    obstacles: &[],
+                    faces: &[],
+                    terrain: None,
+                }
             } else {
                 Env::from_raw(&*input.env)
             };
@@ -266,11 +283,17 @@ pub mod shims {
         // SAFETY: checked non-null; the host keeps it valid for the call.
         let info = unsafe { &*info };
         if info.n_params as usize != T::PARAMS.len() {
-            return report(error, &StepError::invalid_input("wrong number of parameters"));
+            return report(
+                error,
+                &StepError::invalid_input("wrong number of parameters"),
+            );
         }
         // SAFETY: as above.
         let values = unsafe { params(info.params, info.n_params) };
-        let cap = Capacity { max_agents: info.max_agents as usize, max_shills: info.max_shills as usize };
+        let cap = Capacity {
+            max_agents: info.max_agents as usize,
+            max_shills: info.max_shills as usize,
+        };
         match catch_unwind(|| T::create(values, cap)) {
             Ok(Ok(inst)) => {
                 // SAFETY: out is non-null.
@@ -297,7 +320,8 @@ pub mod shims {
         // SAFETY: the host passes valid, exclusive pointers for the call's duration.
         let (alg, raw, out) = unsafe { (&mut *(inst as *mut T), &*input, &mut *output) };
         if out.n_agents != raw.n_agents || (raw.n_agents > 0 && out.commands.is_null()) {
-            out.error.set("output buffer does not match the agent count");
+            out.error
+                .set("output buffer does not match the agent count");
             return Status::INVALID_INPUT;
         }
         let mut random = raw.random;
@@ -345,7 +369,10 @@ pub mod shims {
             return Status::INVALID_INPUT;
         }
         if n as usize != T::PARAMS.len() {
-            return report(error, &StepError::invalid_input("wrong number of parameters"));
+            return report(
+                error,
+                &StepError::invalid_input("wrong number of parameters"),
+            );
         }
         // SAFETY: host contract.
         let (alg, values) = unsafe { (&mut *(inst as *mut T), params(p, n)) };
@@ -403,7 +430,11 @@ pub mod shims {
         }
         // SAFETY: host contract.
         let alg = unsafe { &mut *(inst as *mut T) };
-        let bytes = if len == 0 { &[][..] } else { unsafe { core::slice::from_raw_parts(buf, len) } };
+        let bytes = if len == 0 {
+            &[][..]
+        } else {
+            unsafe { core::slice::from_raw_parts(buf, len) }
+        };
         match catch_unwind(AssertUnwindSafe(|| alg.restore_state(bytes))) {
             Ok(Ok(())) => Status::OK,
             Ok(Err(e)) => e.status,

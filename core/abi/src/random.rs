@@ -17,7 +17,11 @@ pub struct RandomSource {
 impl RandomSource {
     /// A source with no generator; draws return 0.5 (uniform) and 0.0 (normal).
     pub const fn none() -> Self {
-        Self { ctx: core::ptr::null_mut(), uniform: None, normal: None }
+        Self {
+            ctx: core::ptr::null_mut(),
+            uniform: None,
+            normal: None,
+        }
     }
 
     /// Uniform draw in [0, 1).

@@ -15,7 +15,10 @@ unsafe impl Send for StrRef {}
 impl StrRef {
     /// Wraps a static string; usable in `const` and `static` items.
     pub const fn new(s: &'static str) -> Self {
-        Self { ptr: s.as_ptr(), len: s.len() }
+        Self {
+            ptr: s.as_ptr(),
+            len: s.len(),
+        }
     }
 
     /// The string, or `"<invalid utf-8>"` if the bytes are not UTF-8.
@@ -45,7 +48,10 @@ pub struct ErrorText {
 
 impl Default for ErrorText {
     fn default() -> Self {
-        Self { len: 0, bytes: [0; ERROR_TEXT_CAPACITY] }
+        Self {
+            len: 0,
+            bytes: [0; ERROR_TEXT_CAPACITY],
+        }
     }
 }
 

@@ -111,7 +111,12 @@ pub struct PluginVTable {
     >,
     /// Serialise the instance's internal state into `buf`; writes the length to `len`.
     pub save_state: Option<
-        unsafe extern "C" fn(instance: *mut c_void, buf: *mut u8, cap: usize, len: *mut usize) -> Status,
+        unsafe extern "C" fn(
+            instance: *mut c_void,
+            buf: *mut u8,
+            cap: usize,
+            len: *mut usize,
+        ) -> Status,
     >,
     /// Restore state saved by the same plugin (possibly an older build) before the first step.
     pub restore_state:

@@ -4,8 +4,8 @@
 use coflyers_abi::host::{HostError, PluginInstance, check_vtable};
 use coflyers_abi::plugin::shims;
 use coflyers_abi::{
-    ArenaView, Capacity, ControlMode, EnvironmentView, Input, ParamSpec, PluginVTable, RandomSource, RandomStream,
-    Status, StepError, SwarmAlgorithm, TerrainView, UpperCommand,
+    ArenaView, Capacity, ControlMode, EnvironmentView, Input, ParamSpec, PluginVTable,
+    RandomSource, RandomStream, Status, StepError, SwarmAlgorithm, TerrainView, UpperCommand,
 };
 
 /// Panics at t ≥ 1, errors at t ≥ 2; counts its steps (the state it hands over).
@@ -24,10 +24,18 @@ impl SwarmAlgorithm for Moody {
         if params[0] > 5.0 {
             return Err(StepError::msg("gain too large for moody"));
         }
-        Ok(Self { gain: params[0], steps: 0 })
+        Ok(Self {
+            gain: params[0],
+            steps: 0,
+        })
     }
 
-    fn step(&mut self, input: &Input<'_>, random: &mut RandomSource, out: &mut [UpperCommand]) -> Result<(), StepError> {
+    fn step(
+        &mut self,
+        input: &Input<'_>,
+        random: &mut RandomSource,
+        out: &mut [UpperCommand],
+    ) -> Result<(), StepError> {
         self.steps += 1;
         if input.time_s >= 2.0 {
             return Err(StepError::msg("refusing after t = 2"));
@@ -43,12 +51,16 @@ impl SwarmAlgorithm for Moody {
     }
 
     fn save_state(&self, buf: &mut [u8]) -> Result<Option<usize>, StepError> {
-        buf.get_mut(..8).ok_or(StepError::msg("small"))?.copy_from_slice(&self.steps.to_le_bytes());
+        buf.get_mut(..8)
+            .ok_or(StepError::msg("small"))?
+            .copy_from_slice(&self.steps.to_le_bytes());
         Ok(Some(8))
     }
 
     fn restore_state(&mut self, buf: &[u8]) -> Result<(), StepError> {
-        let b: [u8; 8] = buf.try_into().map_err(|_| StepError::invalid_input("8 bytes expected"))?;
+        let b: [u8; 8] = buf
+            .try_into()
+            .map_err(|_| StepError::invalid_input("8 bytes expected"))?;
         self.steps = u64::from_le_bytes(b);
         Ok(())
     }
@@ -66,7 +78,13 @@ fn env() -> EnvironmentView {
         faces: core::ptr::null(),
         n_faces: 0,
         has_terrain: 0,
-        terrain: TerrainView { heights_m: core::ptr::null(), rows: 0, cols: 0, origin_m: [0.0; 3], cell_m: [0.0; 3] },
+        terrain: TerrainView {
+            heights_m: core::ptr::null(),
+            rows: 0,
+            cols: 0,
+            origin_m: [0.0; 3],
+            cell_m: [0.0; 3],
+        },
     }
 }
 
@@ -81,20 +99,45 @@ impl RandomStream for Fixed {
     }
 }
 
+#[allow(clippy::result_large_err)] // HostError is allocation-free by design
 fn create(gain: f64) -> Result<PluginInstance, HostError> {
     // SAFETY: static vtable.
-    unsafe { PluginInstance::create(&VTABLE, &[gain], Capacity { max_agents: 4, max_shills: 0 }) }
+    unsafe {
+        PluginInstance::create(
+            &VTABLE,
+            &[gain],
+            Capacity {
+                max_agents: 4,
+                max_shills: 0,
+            },
+        )
+    }
 }
 
 #[test]
 fn steps_use_the_host_stream_and_buffers() {
     let mut p = create(2.0).unwrap();
     assert_eq!((p.name(), p.params().len()), ("moody", 1));
-    let agents = [coflyers_abi::AgentObservation { velocity_mps: [0.5, 0.0, 0.0], ..Default::default() }; 3];
+    let agents = [coflyers_abi::AgentObservation {
+        velocity_mps: [0.5, 0.0, 0.0],
+        ..Default::default()
+    }; 3];
     let mut out = [UpperCommand::default(); 3];
     let mut rng = Fixed(0.25);
-    p.step(0.0, 0.1, &agents, &env(), None, RandomSource::lend(&mut rng), &mut out).unwrap();
-    assert!(out.iter().all(|c| c.velocity_mps == [1.0, 0.25, 0.0] && c.mode == ControlMode::VELOCITY));
+    p.step(
+        0.0,
+        0.1,
+        &agents,
+        &env(),
+        None,
+        RandomSource::lend(&mut rng),
+        &mut out,
+    )
+    .unwrap();
+    assert!(
+        out.iter()
+            .all(|c| c.velocity_mps == [1.0, 0.25, 0.0] && c.mode == ControlMode::VELOCITY)
+    );
 }
 
 #[test]
@@ -102,17 +145,78 @@ fn panics_and_errors_are_caught_and_named() {
     let mut p = create(1.0).unwrap();
     let agents = [coflyers_abi::AgentObservation::default(); 2];
     let mut out = [UpperCommand::default(); 2];
-    let e = p.step(1.0, 0.1, &agents, &env(), None, RandomSource::none(), &mut out).unwrap_err();
-    assert!(matches!(e, HostError::Plugin { status: Status::PANIC, .. }), "{e}");
+    let e = p
+        .step(
+            1.0,
+            0.1,
+            &agents,
+            &env(),
+            None,
+            RandomSource::none(),
+            &mut out,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            HostError::Plugin {
+                status: Status::PANIC,
+                ..
+            }
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("panicked"), "{e}");
     // The instance survives a caught panic.
-    let e = p.step(2.0, 0.1, &agents, &env(), None, RandomSource::none(), &mut out).unwrap_err();
+    let e = p
+        .step(
+            2.0,
+            0.1,
+            &agents,
+            &env(),
+            None,
+            RandomSource::none(),
+            &mut out,
+        )
+        .unwrap_err();
     assert!(e.to_string().contains("refusing after t = 2"), "{e}");
-    let e = p.step(0.0, 0.1, &agents, &env(), None, RandomSource::none(), &mut out[..1]).unwrap_err();
-    assert!(matches!(e, HostError::BufferMismatch { agents: 2, commands: 1 }));
+    let e = p
+        .step(
+            0.0,
+            0.1,
+            &agents,
+            &env(),
+            None,
+            RandomSource::none(),
+            &mut out[..1],
+        )
+        .unwrap_err();
+    assert!(matches!(
+        e,
+        HostError::BufferMismatch {
+            agents: 2,
+            commands: 1
+        }
+    ));
     let five = [coflyers_abi::AgentObservation::default(); 5];
-    let e = p.step(0.0, 0.1, &five, &env(), None, RandomSource::none(), &mut [UpperCommand::default(); 5]).unwrap_err();
-    assert!(matches!(e, HostError::TooManyAgents { agents: 5, capacity: 4 }));
+    let e = p
+        .step(
+            0.0,
+            0.1,
+            &five,
+            &env(),
+            None,
+            RandomSource::none(),
+            &mut [UpperCommand::default(); 5],
+        )
+        .unwrap_err();
+    assert!(matches!(
+        e,
+        HostError::TooManyAgents {
+            agents: 5,
+            capacity: 4
+        }
+    ));
 }
 
 #[test]
@@ -120,8 +224,16 @@ fn create_errors_and_parameter_counts_are_reported() {
     let e = create(6.0).err().unwrap();
     assert!(e.to_string().contains("gain too large"), "{e}");
     // SAFETY: static vtable.
-    let e = unsafe { PluginInstance::create(&VTABLE, &[1.0, 2.0], Capacity::default()) }.err().unwrap();
-    assert!(matches!(e, HostError::ParamCount { given: 2, declared: 1 }));
+    let e = unsafe { PluginInstance::create(&VTABLE, &[1.0, 2.0], Capacity::default()) }
+        .err()
+        .unwrap();
+    assert!(matches!(
+        e,
+        HostError::ParamCount {
+            given: 2,
+            declared: 1
+        }
+    ));
 }
 
 #[test]
@@ -129,13 +241,22 @@ fn foreign_layouts_are_refused() {
     assert!(check_vtable(&VTABLE).is_ok());
     let mut vt = VTABLE;
     vt.layout_hash ^= 1;
-    assert!(matches!(check_vtable(&vt), Err(HostError::LayoutHash { .. })));
+    assert!(matches!(
+        check_vtable(&vt),
+        Err(HostError::LayoutHash { .. })
+    ));
     let mut vt = VTABLE;
     vt.abi_version += 1;
-    assert!(matches!(check_vtable(&vt), Err(HostError::AbiVersion { .. })));
+    assert!(matches!(
+        check_vtable(&vt),
+        Err(HostError::AbiVersion { .. })
+    ));
     let mut vt = VTABLE;
     vt.vtable_size -= 8;
-    assert!(matches!(check_vtable(&vt), Err(HostError::VTableSize { .. })));
+    assert!(matches!(
+        check_vtable(&vt),
+        Err(HostError::VTableSize { .. })
+    ));
 }
 
 #[test]
@@ -144,7 +265,16 @@ fn state_hands_over_between_instances() {
     let agents = [coflyers_abi::AgentObservation::default(); 1];
     let mut out = [UpperCommand::default(); 1];
     for _ in 0..3 {
-        a.step(0.0, 0.1, &agents, &env(), None, RandomSource::none(), &mut out).unwrap();
+        a.step(
+            0.0,
+            0.1,
+            &agents,
+            &env(),
+            None,
+            RandomSource::none(),
+            &mut out,
+        )
+        .unwrap();
     }
     let mut buf = [0u8; 64];
     let n = a.save_state(&mut buf).unwrap().unwrap();

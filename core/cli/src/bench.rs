@@ -73,12 +73,24 @@ pub fn run(args: BenchArgs) -> Result<()> {
     println!("default scenario ({}):", args.scenario.display());
     println!(
         "  {:.0} drone-steps in {:.3} CPU s ({:.3} s wall): {:.3e} drone-steps per CPU s, F = {:.5}",
-        full.drone_steps, full.cpu_s, full.wall_s, full.drone_steps / full.cpu_s, full.fitness
+        full.drone_steps,
+        full.cpu_s,
+        full.wall_s,
+        full.drone_steps / full.cpu_s,
+        full.fitness
     );
-    println!("  original under Octave: {ORIGINAL_CPU_S} CPU s for 10 265 600 drone-steps -> {ratio:.0}x faster");
+    println!(
+        "  original under Octave: {ORIGINAL_CPU_S} CPU s for 10 265 600 drone-steps -> {ratio:.0}x faster"
+    );
     let mut rows = Vec::new();
-    println!("scaling ({} s simulated each, arena side 30 m * sqrt(N/64)):", args.scaling_time_s);
-    println!("  {:>6} {:>10} {:>12} {:>14} {:>10}", "N", "CPU s", "ns/drone-step", "vs N=first", "shills");
+    println!(
+        "scaling ({} s simulated each, arena side 30 m * sqrt(N/64)):",
+        args.scaling_time_s
+    );
+    println!(
+        "  {:>6} {:>10} {:>12} {:>14} {:>10}",
+        "N", "CPU s", "ns/drone-step", "vs N=first", "shills"
+    );
     let mut first = None;
     for &n in &args.sizes {
         let half = 15.0 * (n as f64 / 64.0).sqrt();
@@ -92,7 +104,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let ns = t.cpu_s / t.drone_steps * 1e9;
         let rel = ns / *first.get_or_insert(ns);
         let shills = (8.0 * half / 0.1).round();
-        println!("  {n:>6} {:>10.3} {ns:>12.1} {rel:>13.2}x {shills:>10}", t.cpu_s);
+        println!(
+            "  {n:>6} {:>10.3} {ns:>12.1} {rel:>13.2}x {shills:>10}",
+            t.cpu_s
+        );
         rows.push(json!({"n": n, "cpu_s": t.cpu_s, "wall_s": t.wall_s, "ns_per_drone_step": ns, "relative": rel}));
     }
     if let Some(path) = &args.json {

@@ -20,7 +20,10 @@ fn describe(name: &str, params: &[ParamSpec]) {
     for p in params {
         // SAFETY: 'static strings of a loaded plugin image.
         let (n, u, d) = unsafe { (p.name.as_str(), p.unit.as_str(), p.doc.as_str()) };
-        println!("  {n:<12} = {:<10} [{}, {}] {u:<6} {d}", p.default, p.lower, p.upper);
+        println!(
+            "  {n:<12} = {:<10} [{}, {}] {u:<6} {d}",
+            p.default, p.lower, p.upper
+        );
     }
 }
 

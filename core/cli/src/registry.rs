@@ -23,7 +23,8 @@ impl Choice {
     /// The built-in plugin called `name`, or the library at `path` if given.
     pub fn resolve(name: &str, path: Option<&Path>) -> Result<Self> {
         if let Some(path) = path {
-            let lib = LoadedLibrary::load(path).with_context(|| format!("loading plugin {}", path.display()))?;
+            let lib = LoadedLibrary::load(path)
+                .with_context(|| format!("loading plugin {}", path.display()))?;
             return Ok(Self::Dynamic(lib));
         }
         for vt in builtin() {
@@ -32,7 +33,10 @@ impl Choice {
             }
         }
         let names: Vec<&str> = builtin().into_iter().map(plugin_name).collect();
-        bail!("no built-in swarm plugin `{name}` (built in: {}); load one with --plugin PATH.so", names.join(", "))
+        bail!(
+            "no built-in swarm plugin `{name}` (built in: {}); load one with --plugin PATH.so",
+            names.join(", ")
+        )
     }
 
     fn vtable(&self) -> &PluginVTable {
@@ -53,11 +57,17 @@ impl Choice {
     }
 
     /// Creates an instance.
-    pub fn create(&self, values: &[f64], capacity: Capacity) -> Result<Box<dyn PluginHandle>, String> {
+    pub fn create(
+        &self,
+        values: &[f64],
+        capacity: Capacity,
+    ) -> Result<Box<dyn PluginHandle>, String> {
         let plugin = match self {
             Self::Static(vt) => Plugin::from_static(vt, values, capacity),
             Self::Dynamic(lib) => Plugin::from_library(lib, values, capacity),
         };
-        plugin.map(|p| Box::new(p) as Box<dyn PluginHandle>).map_err(|e| e.to_string())
+        plugin
+            .map(|p| Box::new(p) as Box<dyn PluginHandle>)
+            .map_err(|e| e.to_string())
     }
 }

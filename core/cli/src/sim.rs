@@ -51,7 +51,9 @@ pub fn overrides(set: &[String], seed: Option<u64>) -> Result<Vec<Override>> {
 pub fn build_world(scenario: &Scenario, plugin: &Choice) -> Result<World> {
     let name = plugin.name();
     let specs = plugin.params();
-    let world = World::new(scenario, &name, &specs, &mut |values, capacity| plugin.create(values, capacity))?;
+    let world = World::new(scenario, &name, &specs, &mut |values, capacity| {
+        plugin.create(values, capacity)
+    })?;
     Ok(world)
 }
 
@@ -61,8 +63,10 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
     }
     let bar = ProgressBar::new(total);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({per_sec}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} steps ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
 }
@@ -78,7 +82,15 @@ pub fn run(args: SimArgs) -> Result<()> {
     let outcome = world.run(&mut |done, _| bar.set_position(done));
     let (wall_s, cpu_s) = (wall0.elapsed().as_secs_f64(), thread_cpu_s() - cpu0);
     bar.finish_and_clear();
-    let dir = write_outputs(&args.out, &scenario, &world, &plugin, wall_s, cpu_s, outcome.as_ref().err())?;
+    let dir = write_outputs(
+        &args.out,
+        &scenario,
+        &world,
+        &plugin,
+        wall_s,
+        cpu_s,
+        outcome.as_ref().err(),
+    )?;
     outcome.with_context(|| format!("run stopped; partial results in {}", dir.display()))?;
     let avg = world.averages();
     println!("fitness F = {:.6}", avg.fitness);
@@ -116,15 +128,37 @@ fn write_outputs(
         upper_steps: world.upper_steps() as u64,
         wall_time_s: wall_s,
     };
-    let mut summary = RunSummary::new(&scenario.name, scenario.seed, scenario.number, &averages, timing);
-    summary.extra.insert("cpu_time_s".into(), serde_json::json!(cpu_s));
-    summary.extra.insert("plugin".into(), serde_json::json!(plugin.name()));
-    summary.extra.insert("plugin_dynamic".into(), serde_json::json!(matches!(plugin, Choice::Dynamic(_))));
-    summary.extra.insert("motion_model".into(), serde_json::json!(scenario.motion_model_type.as_str()));
-    summary.extra.insert("plugin_faults".into(), serde_json::json!(world.faults()));
-    summary.extra.insert("completed".into(), serde_json::json!(error.is_none()));
+    let mut summary = RunSummary::new(
+        &scenario.name,
+        scenario.seed,
+        scenario.number,
+        &averages,
+        timing,
+    );
+    summary
+        .extra
+        .insert("cpu_time_s".into(), serde_json::json!(cpu_s));
+    summary
+        .extra
+        .insert("plugin".into(), serde_json::json!(plugin.name()));
+    summary.extra.insert(
+        "plugin_dynamic".into(),
+        serde_json::json!(matches!(plugin, Choice::Dynamic(_))),
+    );
+    summary.extra.insert(
+        "motion_model".into(),
+        serde_json::json!(scenario.motion_model_type.as_str()),
+    );
+    summary
+        .extra
+        .insert("plugin_faults".into(), serde_json::json!(world.faults()));
+    summary
+        .extra
+        .insert("completed".into(), serde_json::json!(error.is_none()));
     if let Some(e) = error {
-        summary.extra.insert("error".into(), serde_json::json!(e.to_string()));
+        summary
+            .extra
+            .insert("error".into(), serde_json::json!(e.to_string()));
     }
     let written = coflyers_lab::write_run(
         &dir,

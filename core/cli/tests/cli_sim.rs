@@ -11,7 +11,10 @@ fn coflyers() -> Command {
 }
 
 fn only_run_dir(out: &Path) -> PathBuf {
-    let dirs: Vec<_> = std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).collect();
+    let dirs: Vec<_> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     assert_eq!(dirs.len(), 1, "{dirs:?}");
     dirs.into_iter().next().unwrap()
 }
@@ -20,20 +23,48 @@ fn only_run_dir(out: &Path) -> PathBuf {
 fn sim_writes_a_complete_run_directory() {
     let out = tempfile::tempdir().unwrap();
     let status = coflyers()
-        .args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "time_max=4", "--set", "number=16", "--out"])
+        .args([
+            "sim",
+            "configs/vasarhelyi.toml",
+            "--quiet",
+            "--set",
+            "time_max=4",
+            "--set",
+            "number=16",
+            "--out",
+        ])
         .arg(out.path())
         .output()
         .unwrap();
-    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     let stdout = String::from_utf8_lossy(&status.stdout);
     assert!(stdout.contains("fitness F ="), "{stdout}");
     let dir = only_run_dir(out.path());
-    assert!(dir.file_name().unwrap().to_str().unwrap().starts_with("vasarhelyi-"));
-    for f in ["scenario.toml", "metrics.csv", "summary.json", "trajectory.csv", "trajectory.mcap", "top_view.png", "metrics.png"] {
+    assert!(
+        dir.file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .starts_with("vasarhelyi-")
+    );
+    for f in [
+        "scenario.toml",
+        "metrics.csv",
+        "summary.json",
+        "trajectory.csv",
+        "trajectory.mcap",
+        "top_view.png",
+        "metrics.png",
+    ] {
         let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(meta.len() > 0, "{f} is empty");
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["n_agents"], 16);
     assert_eq!(summary["motion_steps"], 1600);
     assert!(summary["fitness"].as_f64().unwrap().is_finite());
@@ -48,21 +79,55 @@ fn sim_writes_a_complete_run_directory() {
 #[test]
 fn bad_scenarios_name_the_place() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(format!("{}/../../configs/vasarhelyi.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let text = std::fs::read_to_string(format!(
+        "{}/../../configs/vasarhelyi.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
     let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, text.replacen("number = 64", "number = 64\nnumbr = 3", 1)).unwrap();
-    let o = coflyers().arg("sim").arg(&bad).arg("--quiet").output().unwrap();
+    std::fs::write(
+        &bad,
+        text.replacen("number = 64", "number = 64\nnumbr = 3", 1),
+    )
+    .unwrap();
+    let o = coflyers()
+        .arg("sim")
+        .arg(&bad)
+        .arg("--quiet")
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml") && err.contains("numbr"), "{err}");
 
-    let o = coflyers().args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "swarm.vasarhelyi.v_flok=0.3"]).output().unwrap();
+    let o = coflyers()
+        .args([
+            "sim",
+            "configs/vasarhelyi.toml",
+            "--quiet",
+            "--set",
+            "swarm.vasarhelyi.v_flok=0.3",
+        ])
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("v_flok"), "{err}");
 
-    let o = coflyers().args(["sim", "configs/vasarhelyi.toml", "--quiet", "--set", "swarm.vasarhelyi.v_flock=-1"]).output().unwrap();
+    let o = coflyers()
+        .args([
+            "sim",
+            "configs/vasarhelyi.toml",
+            "--quiet",
+            "--set",
+            "swarm.vasarhelyi.v_flock=-1",
+        ])
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("swarm.vasarhelyi.v_flock") && err.contains("outside"), "{err}");
+    assert!(
+        err.contains("swarm.vasarhelyi.v_flock") && err.contains("outside"),
+        "{err}"
+    );
 }

@@ -13,15 +13,26 @@ pub fn find_entry_symbol(image: &[u8]) -> Result<String, String> {
     for sym in file.dynamic_symbols() {
         if let Ok(name) = sym.name() {
             // Mach-O prefixes C symbols with an underscore.
-            let name = name.strip_prefix('_').filter(|n| n.starts_with(ENTRY_SYMBOL_PREFIX)).unwrap_or(name);
-            if name.starts_with(ENTRY_SYMBOL_PREFIX) && sym.is_definition() && !found.iter().any(|f| f == name) {
+            let name = name
+                .strip_prefix('_')
+                .filter(|n| n.starts_with(ENTRY_SYMBOL_PREFIX))
+                .unwrap_or(name);
+            if name.starts_with(ENTRY_SYMBOL_PREFIX)
+                && sym.is_definition()
+                && !found.iter().any(|f| f == name)
+            {
                 found.push(name.to_string());
             }
         }
     }
     match found.len() {
-        0 => Err(format!("no exported symbol starting with `{ENTRY_SYMBOL_PREFIX}` (is it a coflyers plugin built with export_plugin!?)")),
+        0 => Err(format!(
+            "no exported symbol starting with `{ENTRY_SYMBOL_PREFIX}` (is it a coflyers plugin built with export_plugin!?)"
+        )),
         1 => Ok(found.pop().unwrap_or_default()),
-        _ => Err(format!("several plugin entry symbols: {}", found.join(", "))),
+        _ => Err(format!(
+            "several plugin entry symbols: {}",
+            found.join(", ")
+        )),
     }
 }

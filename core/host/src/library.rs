@@ -13,15 +13,28 @@ use crate::entry::find_entry_symbol;
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {message}")]
     Entry { path: PathBuf, message: String },
     #[error("{path}: dlopen failed: {source}")]
-    Open { path: PathBuf, source: libloading::Error },
+    Open {
+        path: PathBuf,
+        source: libloading::Error,
+    },
     #[error("{path}: incompatible plugin: {source}")]
-    Abi { path: PathBuf, source: Box<HostError> },
+    Abi {
+        path: PathBuf,
+        source: Box<HostError>,
+    },
     #[error("{path}: plugin `{name}` could not be created: {source}")]
-    Create { path: PathBuf, name: String, source: Box<HostError> },
+    Create {
+        path: PathBuf,
+        name: String,
+        source: Box<HostError>,
+    },
 }
 
 static GENERATION: AtomicU64 = AtomicU64::new(0);
@@ -43,35 +56,63 @@ unsafe impl Sync for LoadedLibrary {}
 impl LoadedLibrary {
     /// Copies `path` to a unique temporary name, loads it and checks its vtable.
     pub fn load(path: &Path) -> Result<Arc<Self>, LoadError> {
-        let io = |source| LoadError::Io { path: path.to_path_buf(), source };
+        let io = |source| LoadError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let image = std::fs::read(path).map_err(io)?;
-        let symbol = find_entry_symbol(&image)
-            .map_err(|message| LoadError::Entry { path: path.to_path_buf(), message })?;
+        let symbol = find_entry_symbol(&image).map_err(|message| LoadError::Entry {
+            path: path.to_path_buf(),
+            message,
+        })?;
         let generation = GENERATION.fetch_add(1, Ordering::Relaxed);
-        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("plugin");
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("plugin");
         let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("so");
-        let copy = std::env::temp_dir()
-            .join(format!("coflyers-{stem}-{}-{generation}.{ext}", std::process::id()));
+        let copy = std::env::temp_dir().join(format!(
+            "coflyers-{stem}-{}-{generation}.{ext}",
+            std::process::id()
+        ));
         std::fs::write(&copy, &image).map_err(io)?;
         // SAFETY: loading runs the library's initialisers; plugins are trusted code by design.
         let opened = unsafe { libloading::Library::new(&copy) };
         let _ = std::fs::remove_file(&copy);
-        let library = opened.map_err(|source| LoadError::Open { path: path.to_path_buf(), source })?;
+        let library = opened.map_err(|source| LoadError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let mut name = symbol.into_bytes();
         name.push(0);
         // SAFETY: the symbol has the `extern "C" fn() -> *const PluginVTable` signature by the
         // ABI contract; the function pointer is used only while `library` lives.
         let vtable = unsafe {
             let entry: libloading::Symbol<'_, unsafe extern "C" fn() -> *const PluginVTable> =
-                library.get(name.as_slice()).map_err(|source| LoadError::Open { path: path.to_path_buf(), source })?;
+                library
+                    .get(name.as_slice())
+                    .map_err(|source| LoadError::Open {
+                        path: path.to_path_buf(),
+                        source,
+                    })?;
             entry()
         };
         if vtable.is_null() {
-            return Err(LoadError::Entry { path: path.to_path_buf(), message: "entry returned a null vtable".into() });
+            return Err(LoadError::Entry {
+                path: path.to_path_buf(),
+                message: "entry returned a null vtable".into(),
+            });
         }
         // SAFETY: non-null pointer into the loaded image.
-        check_vtable(unsafe { &*vtable }).map_err(|e| LoadError::Abi { path: path.to_path_buf(), source: Box::new(e) })?;
-        Ok(Arc::new(Self { vtable, source: path.to_path_buf(), library }))
+        check_vtable(unsafe { &*vtable }).map_err(|e| LoadError::Abi {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
+        Ok(Arc::new(Self {
+            vtable,
+            source: path.to_path_buf(),
+            library,
+        }))
     }
 
     /// The checked vtable.
@@ -107,19 +148,39 @@ impl Plugin {
         capacity: Capacity,
     ) -> Result<Self, LoadError> {
         // SAFETY: a 'static vtable outlives any instance.
-        let instance = unsafe { PluginInstance::create(vtable, params, capacity) }.map_err(|e| {
-            LoadError::Create { path: PathBuf::from("<built-in>"), name: plugin_name(vtable).to_string(), source: Box::new(e) }
-        })?;
-        Ok(Self { instance, library: None })
+        let instance =
+            unsafe { PluginInstance::create(vtable, params, capacity) }.map_err(|e| {
+                LoadError::Create {
+                    path: PathBuf::from("<built-in>"),
+                    name: plugin_name(vtable).to_string(),
+                    source: Box::new(e),
+                }
+            })?;
+        Ok(Self {
+            instance,
+            library: None,
+        })
     }
 
     /// Instantiates a plugin from a loaded library.
-    pub fn from_library(lib: &Arc<LoadedLibrary>, params: &[f64], capacity: Capacity) -> Result<Self, LoadError> {
+    pub fn from_library(
+        lib: &Arc<LoadedLibrary>,
+        params: &[f64],
+        capacity: Capacity,
+    ) -> Result<Self, LoadError> {
         // SAFETY: the Arc stored beside the instance keeps the vtable's image mapped.
-        let instance = unsafe { PluginInstance::create(lib.vtable, params, capacity) }.map_err(|e| {
-            LoadError::Create { path: lib.source.clone(), name: plugin_name(lib.vtable()).to_string(), source: Box::new(e) }
-        })?;
-        Ok(Self { instance, library: Some(lib.clone()) })
+        let instance =
+            unsafe { PluginInstance::create(lib.vtable, params, capacity) }.map_err(|e| {
+                LoadError::Create {
+                    path: lib.source.clone(),
+                    name: plugin_name(lib.vtable()).to_string(),
+                    source: Box::new(e),
+                }
+            })?;
+        Ok(Self {
+            instance,
+            library: Some(lib.clone()),
+        })
     }
 
     /// The instance to step.

@@ -27,7 +27,11 @@ pub fn dot(a: V3, b: V3) -> f64 {
 
 #[inline]
 pub fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -79,5 +83,8 @@ pub fn mat_vec(m: &[V3; 3], v: V3) -> V3 {
 
 /// The map-model rotation of the original: R = Ry(t2)·Rx(t1)·Rz(t3), angles in radians.
 pub fn map_rotation(rot_rad: V3) -> [V3; 3] {
-    mat_mul(&mat_mul(&rot_y(rot_rad[1]), &rot_x(rot_rad[0])), &rot_z(rot_rad[2]))
+    mat_mul(
+        &mat_mul(&rot_y(rot_rad[1]), &rot_x(rot_rad[0])),
+        &rot_z(rot_rad[2]),
+    )
 }

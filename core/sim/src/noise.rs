@@ -10,7 +10,12 @@ use crate::rng::SimRng;
 ///
 /// With `std = 0` nothing is drawn (normal draws have their own stream, so skipping them
 /// cannot shift any other draw).
-pub fn add_velocity_noise(truth: &[AgentObservation], std_mps: f64, rng: &mut SimRng, noisy: &mut [AgentObservation]) {
+pub fn add_velocity_noise(
+    truth: &[AgentObservation],
+    std_mps: f64,
+    rng: &mut SimRng,
+    noisy: &mut [AgentObservation],
+) {
     noisy.copy_from_slice(truth);
     if std_mps == 0.0 {
         return;

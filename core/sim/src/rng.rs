@@ -19,7 +19,7 @@ use crate::scenario::RngKind;
 pub const MATLAB_DEFAULT_SEED: u32 = 5489;
 
 enum Uniform {
-    Fast(ChaCha8Rng),
+    Fast(Box<ChaCha8Rng>),
     Matlab(Box<Mt>),
 }
 
@@ -36,15 +36,24 @@ impl SimRng {
     /// Streams for `kind` and `seed` (for `Matlab`, seed 0 means MATLAB's 5489).
     pub fn new(kind: RngKind, seed: u64) -> Self {
         let uniform = match kind {
-            RngKind::Fast => Uniform::Fast(ChaCha8Rng::seed_from_u64(seed)),
+            RngKind::Fast => Uniform::Fast(Box::new(ChaCha8Rng::seed_from_u64(seed))),
             RngKind::Matlab => {
-                let s = if seed == 0 { MATLAB_DEFAULT_SEED } else { seed as u32 };
+                let s = if seed == 0 {
+                    MATLAB_DEFAULT_SEED
+                } else {
+                    seed as u32
+                };
                 Uniform::Matlab(Box::new(Mt::new(s)))
             }
         };
         let mut normal = ChaCha8Rng::seed_from_u64(seed);
         normal.set_stream(1);
-        Self { uniform, normal, spare_normal: None, uniform_draws: 0 }
+        Self {
+            uniform,
+            normal,
+            spare_normal: None,
+            uniform_draws: 0,
+        }
     }
 
     /// Uniform draw in [0, 1) (53-bit resolution).
@@ -129,7 +138,10 @@ mod tests {
         }
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.02, "mean {mean} var {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.02,
+            "mean {mean} var {var}"
+        );
     }
 
     #[test]

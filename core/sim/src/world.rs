@@ -28,10 +28,21 @@ pub enum WorldError {
     #[error("swarm plugin `{plugin}`: {message}")]
     PluginCreate { plugin: String, message: String },
     #[error("swarm plugin `{plugin}` at t = {time_s} s: {source}")]
-    PluginStep { plugin: String, time_s: f64, source: HostError },
+    PluginStep {
+        plugin: String,
+        time_s: f64,
+        source: Box<HostError>,
+    },
     /// A command with a NaN/inf row or an unknown mode; the drone was switched to hover.
-    #[error("swarm plugin `{plugin}` at t = {time_s} s: drone {drone}: {what}; the drone hovers in place")]
-    PluginOutput { plugin: String, time_s: f64, drone: u32, what: String },
+    #[error(
+        "swarm plugin `{plugin}` at t = {time_s} s: drone {drone}: {what}; the drone hovers in place"
+    )]
+    PluginOutput {
+        plugin: String,
+        time_s: f64,
+        drone: u32,
+        what: String,
+    },
 }
 
 /// Number of `dt` steps in `span` rounded as MATLAB's colon/floor see it for the shipped values
@@ -43,7 +54,11 @@ fn floor_steps(span: f64, dt: f64) -> u64 {
 
 /// Plugin parameter values for `scenario.swarm.<name>`, in declaration order; missing ones take
 /// the plugin's default. Unknown names and out-of-bound values are errors naming the place.
-pub fn plugin_values(scenario: &Scenario, name: &str, specs: &[ParamSpec]) -> Result<Vec<f64>, WorldError> {
+pub fn plugin_values(
+    scenario: &Scenario,
+    name: &str,
+    specs: &[ParamSpec],
+) -> Result<Vec<f64>, WorldError> {
     // SAFETY: spec strings are 'static in the plugin image, which the caller keeps loaded.
     let spec_name = |s: &ParamSpec| unsafe { s.name.as_str() }.to_string();
     let given = scenario.swarm.get(name);
@@ -53,7 +68,10 @@ pub fn plugin_values(scenario: &Scenario, name: &str, specs: &[ParamSpec]) -> Re
                 let known: Vec<String> = specs.iter().map(spec_name).collect();
                 return Err(WorldError::Invalid {
                     place: scenario.origin.describe(&format!("swarm.{name}.{key}")),
-                    message: format!("plugin `{name}` has no parameter `{key}` (it has: {})", known.join(", ")),
+                    message: format!(
+                        "plugin `{name}` has no parameter `{key}` (it has: {})",
+                        known.join(", ")
+                    ),
                 });
             }
         }
@@ -65,7 +83,10 @@ pub fn plugin_values(scenario: &Scenario, name: &str, specs: &[ParamSpec]) -> Re
         if !s.accepts(v) {
             return Err(WorldError::Invalid {
                 place: scenario.origin.describe(&format!("swarm.{name}.{n}")),
-                message: format!("{v} is outside the declared range [{}, {}]", s.lower, s.upper),
+                message: format!(
+                    "{v} is outside the declared range [{}, {}]",
+                    s.lower, s.upper
+                ),
             });
         }
         values.push(v);
@@ -121,17 +142,33 @@ impl World {
         if s.evaluation_metric_type != "evaluation_0" {
             return Err(WorldError::Invalid {
                 place: s.origin.describe("evaluation_metric_type"),
-                message: format!("unknown metric `{}` (available: evaluation_0)", s.evaluation_metric_type),
+                message: format!(
+                    "unknown metric `{}` (available: evaluation_0)",
+                    s.evaluation_metric_type
+                ),
             });
         }
         let (upper_s, bottom_s, rate_upper, rate_bottom) = s.effective_sample_times();
         let (rate_upper, rate_bottom) = (rate_upper as u64, rate_bottom as u64);
         let dt_s = s.sample_time_motion;
         let map = Map::from_params(&s.map)?;
-        let shills = if s.map.shill.activate { generate_shills(&map, &s.map.shill) } else { Vec::new() };
+        let shills = if s.map.shill.activate {
+            generate_shills(&map, &s.map.shill)
+        } else {
+            Vec::new()
+        };
         let values = plugin_values(&s, plugin_name, specs)?;
-        let plugin = make_plugin(&values, Capacity { max_agents: n, max_shills: shills.len() })
-            .map_err(|message| WorldError::PluginCreate { plugin: plugin_name.to_string(), message })?;
+        let plugin = make_plugin(
+            &values,
+            Capacity {
+                max_agents: n,
+                max_shills: shills.len(),
+            },
+        )
+        .map_err(|message| WorldError::PluginCreate {
+            plugin: plugin_name.to_string(),
+            message,
+        })?;
 
         let mut rng = SimRng::new(s.rng, s.seed);
         let positions = s.initial_positions(&mut || rng.uniform())?;
@@ -171,7 +208,10 @@ impl World {
             truth,
             commands: vec![UpperCommand::default(); n],
             nudges: vec![[0.0; 2]; n],
-            trajectory: Trajectory { n_agents: n, ..Trajectory::default() },
+            trajectory: Trajectory {
+                n_agents: n,
+                ..Trajectory::default()
+            },
             record_trajectory: true,
             metrics,
             metric_rows: Vec::new(),
@@ -180,7 +220,9 @@ impl World {
         // t = 0, count = 1 (before the original's loop).
         world.observe();
         let fault = world.upper_tick(0.0);
-        world.motion.bottom_control(true, &world.commands, world.bottom_s);
+        world
+            .motion
+            .bottom_control(true, &world.commands, world.bottom_s);
         world.trajectory.push(0.0, &world.truth);
         fault?;
         Ok(world)
@@ -188,7 +230,12 @@ impl World {
 
     fn observe(&mut self) {
         self.motion.observe(&mut self.truth);
-        add_velocity_noise(&self.truth, self.scenario.noise.velocity_noise, &mut self.rng, &mut self.noisy);
+        add_velocity_noise(
+            &self.truth,
+            self.scenario.noise.velocity_noise,
+            &mut self.rng,
+            &mut self.noisy,
+        );
     }
 
     /// Swarm command from the noisy observation, then evaluation on the truth (draw order of the
@@ -196,13 +243,25 @@ impl World {
     fn upper_tick(&mut self, time_s: f64) -> Result<(), WorldError> {
         let env = self.map.env_view(&self.shills);
         let random = RandomSource::lend(&mut self.rng);
-        let result = self.plugin.instance().step(time_s, self.upper_s, &self.noisy, &env, None, random, &mut self.commands);
+        let result = self.plugin.instance().step(
+            time_s,
+            self.upper_s,
+            &self.noisy,
+            &env,
+            None,
+            random,
+            &mut self.commands,
+        );
         let mut fault = result.err().map(|source| {
             // A failed step leaves the commands undefined: hover everyone.
             for (c, a) in self.commands.iter_mut().zip(&self.truth) {
                 *c = hover(a);
             }
-            WorldError::PluginStep { plugin: self.plugin_name.clone(), time_s, source }
+            WorldError::PluginStep {
+                plugin: self.plugin_name.clone(),
+                time_s,
+                source: Box::new(source),
+            }
         });
         if fault.is_none() {
             fault = self.check_commands(time_s);
@@ -214,7 +273,8 @@ impl World {
             *nudge = [self.rng.uniform(), self.rng.uniform()];
         }
         let mut row = [0.0; 5];
-        self.eval.evaluate(&self.truth, &self.map, &self.nudges, &mut row);
+        self.eval
+            .evaluate(&self.truth, &self.map, &self.nudges, &mut row);
         self.metrics.times_s.push(time_s);
         self.metrics.values.extend_from_slice(&row);
         self.metric_rows.push(row);
@@ -255,8 +315,8 @@ impl World {
         }
         self.count += 1;
         let t = (self.count - 1) as f64 * self.dt_s;
-        let upper = self.count % self.rate_upper == 0;
-        let save = self.record_trajectory && (self.count - 1) % self.interval_save == 0;
+        let upper = self.count.is_multiple_of(self.rate_upper);
+        let save = self.record_trajectory && (self.count - 1).is_multiple_of(self.interval_save);
         // The original observes every step; only upper ticks and saved frames read it, and the
         // noise has its own stream, so observing lazily changes no result.
         let mut fault = Ok(());
@@ -266,17 +326,20 @@ impl World {
         } else if save {
             self.motion.observe(&mut self.truth);
         }
-        if self.count % self.rate_bottom == 0 {
-            self.motion.bottom_control(false, &self.commands, self.bottom_s);
+        if self.count.is_multiple_of(self.rate_bottom) {
+            self.motion
+                .bottom_control(false, &self.commands, self.bottom_s);
         }
         self.motion.step(self.dt_s);
         let arena = self.map.arena;
-        if self.scenario.map.activate_periodic_boundary && arena.walled_axes != 0 {
-            self.motion.wrap_periodic(arena.min_m, arena.max_m, arena.walled_axes);
+        if arena.periodic_axes != 0 {
+            self.motion
+                .wrap_periodic(arena.min_m, arena.max_m, arena.periodic_axes);
         }
         if save {
             // The pre-update observation, labelled with the time of the state it holds.
-            self.trajectory.push((self.count - 2) as f64 * self.dt_s, &self.truth);
+            self.trajectory
+                .push((self.count - 2) as f64 * self.dt_s, &self.truth);
         }
         if self.is_finished() && self.record_trajectory {
             // Unlike the original (bug #5), append the final state instead of overwriting.
@@ -293,7 +356,7 @@ impl World {
     /// Plugin faults are returned at once (the drones already hover).
     pub fn run(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<(), WorldError> {
         while self.step()? {
-            if self.count % self.rate_upper == 0 {
+            if self.count.is_multiple_of(self.rate_upper) {
                 progress(self.steps_done(), self.total_steps);
             }
         }
@@ -374,28 +437,45 @@ impl World {
     /// Fitness and averaged metrics over every evaluated step (spec §3.2; unlike the original,
     /// never over unfilled columns, bug #8).
     pub fn averages(&self) -> Averages {
-        let (fitness, means) = Evaluation0::average(&self.metric_rows, &self.scenario.evaluation.evaluation_0);
+        let (fitness, means) =
+            Evaluation0::average(&self.metric_rows, &self.scenario.evaluation.evaluation_0);
         Averages {
             fitness,
-            means: Evaluation0::NAMES.iter().zip(means).map(|(n, v)| (n.to_string(), v)).collect(),
+            means: Evaluation0::NAMES
+                .iter()
+                .zip(means)
+                .map(|(n, v)| (n.to_string(), v))
+                .collect(),
         }
     }
 
     /// Arena and faces for drawing.
     pub fn scene(&self) -> Scene {
-        Scene { arena: self.map.arena, faces: self.map.faces.clone() }
+        Scene {
+            arena: self.map.arena,
+            faces: self.map.faces.clone(),
+        }
     }
 }
 
 /// Hold the current position (the safe behaviour for a bad command).
 fn hover(a: &AgentObservation) -> UpperCommand {
-    UpperCommand { mode: ControlMode::HOVER, position_m: a.position_m, yaw_rad: a.attitude_rad[0], ..UpperCommand::default() }
+    UpperCommand {
+        mode: ControlMode::HOVER,
+        position_m: a.position_m,
+        yaw_rad: a.attitude_rad[0],
+        ..UpperCommand::default()
+    }
 }
 
 /// Initial velocities (spec §5.8): U(−0.5, 0.5)·1e-3 m/s per component, drawn column-major
 /// (rand(3,N) for point models, rand(2,N) with vz = 0 for the quadcopter).
 fn initial_velocities(kind: MotionModelKind, n: usize, rng: &mut SimRng) -> Vec<[f64; 3]> {
-    let rows = if kind == MotionModelKind::Quadcopter { 2 } else { 3 };
+    let rows = if kind == MotionModelKind::Quadcopter {
+        2
+    } else {
+        3
+    };
     (0..n)
         .map(|_| {
             let mut v = [0.0; 3];

@@ -31,7 +31,12 @@ fn at_rest(kind: MotionModelKind, positions: &[[f64; 3]]) -> MotionSwarm {
 }
 
 fn command(mode: ControlMode, pos: [f64; 3], vel: [f64; 3]) -> UpperCommand {
-    UpperCommand { mode, position_m: pos, velocity_mps: vel, ..UpperCommand::default() }
+    UpperCommand {
+        mode,
+        position_m: pos,
+        velocity_mps: vel,
+        ..UpperCommand::default()
+    }
 }
 
 /// Flies `seconds` under constant `commands` (bottom period = motion step = 2.5 ms), the first
@@ -53,7 +58,11 @@ fn fly(
         m.observe(&mut obs);
         for i in 0..n {
             let k = m.state_rows(i, &mut rows);
-            assert!(rows[..k].iter().all(|x| x.is_finite()), "{:?} agent {i}: {rows:?}", m.kind());
+            assert!(
+                rows[..k].iter().all(|x| x.is_finite()),
+                "{:?} agent {i}: {rows:?}",
+                m.kind()
+            );
             assert!(m.bottom_rows(i).iter().all(|x| x.is_finite()));
         }
         each((s + 1) as f64 * DT_S, &obs);
@@ -102,8 +111,10 @@ fn position_command_converges_and_stays_finite() {
             .iter()
             .map(|s| [s[0] + offset[0], s[1] + offset[1], s[2] + offset[2]])
             .collect();
-        let cmds: Vec<_> =
-            targets.iter().map(|&t| command(ControlMode::POSITION, t, [0.0; 3])).collect();
+        let cmds: Vec<_> = targets
+            .iter()
+            .map(|&t| command(ControlMode::POSITION, t, [0.0; 3]))
+            .collect();
         let mut worst_late = 0.0f64;
         let mut closest = vec![f64::INFINITY; starts.len()];
         fly(&mut m, &cmds, 60.0, |t, obs| {
@@ -114,9 +125,15 @@ fn position_command_converges_and_stays_finite() {
                 }
             }
         });
-        assert!(closest.iter().all(|&c| c < 1e-3), "{kind:?}: closest approach {closest:?} m");
+        assert!(
+            closest.iter().all(|&c| c < 1e-3),
+            "{kind:?}: closest approach {closest:?} m"
+        );
         let tol = hold_tolerance(kind);
-        assert!(worst_late < tol, "{kind:?}: {worst_late} m from the target over the last 5 s");
+        assert!(
+            worst_late < tol,
+            "{kind:?}: {worst_late} m from the target over the last 5 s"
+        );
     }
 }
 
@@ -135,7 +152,11 @@ fn horizontal_velocity_is_tracked_while_height_is_held() {
         fly(&mut m, &cmds, 30.0, |t, obs| {
             if t > 20.0 {
                 for (o, c) in obs.iter().zip(&cmds) {
-                    let dv = [o.velocity_mps[0] - v_cmd[0], o.velocity_mps[1] - v_cmd[1], 0.0];
+                    let dv = [
+                        o.velocity_mps[0] - v_cmd[0],
+                        o.velocity_mps[1] - v_cmd[1],
+                        0.0,
+                    ];
                     worst_v = worst_v.max(hspeed(dv) + o.velocity_mps[2].abs());
                     worst_z = worst_z.max((o.position_m[2] - c.position_m[2]).abs());
                 }
@@ -172,7 +193,11 @@ fn speed_limits_are_respected() {
         // A far position target and a huge velocity feed-forward.
         let cmds = [
             command(ControlMode::POSITION, [1000.0, 0.0, 1.0], [0.0; 3]),
-            command(ControlMode::VELOCITY_HORIZONTAL, [0.0, 0.0, 1.0], [0.0, 10.0, 0.0]),
+            command(
+                ControlMode::VELOCITY_HORIZONTAL,
+                [0.0, 0.0, 1.0],
+                [0.0, 10.0, 0.0],
+            ),
         ];
         let (mut max_speed, mut final_speed) = (0.0f64, [0.0; 2]);
         fly(&mut m, &cmds, 15.0, |_, obs| {
@@ -181,9 +206,15 @@ fn speed_limits_are_respected() {
                 final_speed[k] = hspeed(o.velocity_mps);
             }
         });
-        assert!(max_speed <= limit * (1.0 + over), "{kind:?}: {max_speed} > {limit} m/s");
+        assert!(
+            max_speed <= limit * (1.0 + over),
+            "{kind:?}: {max_speed} > {limit} m/s"
+        );
         for s in final_speed {
-            assert!(s >= 0.97 * limit, "{kind:?}: cruises at {s} m/s, limit {limit}");
+            assert!(
+                s >= 0.97 * limit,
+                "{kind:?}: cruises at {s} m/s, limit {limit}"
+            );
         }
     }
 }
@@ -204,16 +235,30 @@ fn zero_size_swarm_works() {
 #[test]
 fn observe_at_rest_reports_the_set_positions() {
     let positions = [[1.0, -2.0, 0.5], [-13.2, 6.3, 1.0], [0.0, 0.0, 0.0]];
-    let expected_len = |k| if k == MotionModelKind::Quadcopter { 17 } else { 6 };
+    let expected_len = |k| {
+        if k == MotionModelKind::Quadcopter {
+            17
+        } else {
+            6
+        }
+    };
     for kind in KINDS {
         let m = at_rest(kind, &positions);
         let mut obs: Vec<AgentObservation> = (0..3)
-            .map(|i| AgentObservation { id: 10 + i, flags: i, ..AgentObservation::default() })
+            .map(|i| AgentObservation {
+                id: 10 + i,
+                flags: i,
+                ..AgentObservation::default()
+            })
             .collect();
         m.observe(&mut obs);
         let mut rows = [0.0; 17];
         for (i, o) in obs.iter().enumerate() {
-            assert_eq!((o.id, o.flags), (10 + i as u32, i as u32), "id/flags untouched");
+            assert_eq!(
+                (o.id, o.flags),
+                (10 + i as u32, i as u32),
+                "id/flags untouched"
+            );
             assert_eq!(o.position_m, positions[i], "{kind:?}");
             assert_eq!(o.velocity_mps, [0.0; 3]);
             assert_eq!(o.acceleration_mps2, [0.0; 3]);
@@ -223,7 +268,10 @@ fn observe_at_rest_reports_the_set_positions() {
             assert_eq!(m.state_rows(i, &mut rows), expected_len(kind));
             assert_eq!(rows[..3], positions[i]);
             if kind == MotionModelKind::Quadcopter {
-                assert_eq!(rows[6..], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+                assert_eq!(
+                    rows[6..],
+                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                );
             }
         }
     }
@@ -232,7 +280,12 @@ fn observe_at_rest_reports_the_set_positions() {
 #[test]
 fn periodic_wrap_is_a_single_wrap_on_the_masked_axes() {
     let (min, max) = ([0.0, -5.0, 0.0], [10.0, 5.0, 2.0]);
-    let positions = [[-1.0, 6.0, 3.0], [11.0, -7.0, -0.5], [25.0, 0.0, 1.0], [5.0, 5.0, 2.0]];
+    let positions = [
+        [-1.0, 6.0, 3.0],
+        [11.0, -7.0, -0.5],
+        [25.0, 0.0, 1.0],
+        [5.0, 5.0, 2.0],
+    ];
     for kind in KINDS {
         let mut m = at_rest(kind, &positions);
         m.wrap_periodic(min, max, 0b011); // x and y only
@@ -241,7 +294,11 @@ fn periodic_wrap_is_a_single_wrap_on_the_masked_axes() {
         assert_eq!(obs[0].position_m, [9.0, -4.0, 3.0], "{kind:?}");
         assert_eq!(obs[1].position_m, [1.0, 3.0, -0.5]);
         assert_eq!(obs[2].position_m, [15.0, 0.0, 1.0], "one wrap per call");
-        assert_eq!(obs[3].position_m, [5.0, 5.0, 2.0], "the bounds themselves stay");
+        assert_eq!(
+            obs[3].position_m,
+            [5.0, 5.0, 2.0],
+            "the bounds themselves stay"
+        );
         m.wrap_periodic(min, max, 0b100);
         m.observe(&mut obs);
         assert_eq!(obs[0].position_m, [9.0, -4.0, 1.0]);
@@ -252,7 +309,11 @@ fn periodic_wrap_is_a_single_wrap_on_the_masked_axes() {
 
         // A flight across the x bound stays in the box.
         let mut m = at_rest(kind, &[[9.5, 0.0, 1.0]]);
-        let cmds = [command(ControlMode::VELOCITY_HORIZONTAL, [0.0, 0.0, 1.0], [0.09, 0.0, 0.0])];
+        let cmds = [command(
+            ControlMode::VELOCITY_HORIZONTAL,
+            [0.0, 0.0, 1.0],
+            [0.09, 0.0, 0.0],
+        )];
         let mut obs = [AgentObservation::default()];
         let mut wrapped = false;
         for s in 0..4000 {
@@ -272,7 +333,11 @@ fn periodic_wrap_is_a_single_wrap_on_the_masked_axes() {
 fn unknown_modes_hold_in_place_without_panicking() {
     let modes = [0, 1, 9, u32::MAX];
     for kind in KINDS {
-        let extra: &[u32] = if kind == MotionModelKind::PointMassRotation { &[8] } else { &[] };
+        let extra: &[u32] = if kind == MotionModelKind::PointMassRotation {
+            &[8]
+        } else {
+            &[]
+        };
         for &mode in modes.iter().chain(extra) {
             let start = [1.0, 2.0, 1.0];
             let mut m = swarm(kind, &[start], &[[0.05, -0.02, 0.0]]);
@@ -291,10 +356,16 @@ fn unknown_modes_hold_in_place_without_panicking() {
             let (limit, over) = speed_limit(kind);
             fly(&mut m, &[c], 30.0, |_, obs| {
                 last = obs[0];
-                assert!(hspeed(last.velocity_mps) <= limit * (1.0 + over), "{kind:?} {last:?}");
+                assert!(
+                    hspeed(last.velocity_mps) <= limit * (1.0 + over),
+                    "{kind:?} {last:?}"
+                );
             });
             let d = dist(last.position_m, start);
-            assert!(d < hold_tolerance(kind), "{kind:?} mode {mode}: {d} m off, {last:?}");
+            assert!(
+                d < hold_tolerance(kind),
+                "{kind:?} mode {mode}: {d} m off, {last:?}"
+            );
         }
     }
 }
@@ -306,7 +377,11 @@ fn agents_are_independent_of_each_other() {
     let starts = [[0.0, 0.0, 1.0], [3.0, 0.0, 1.0], [0.0, 3.0, 1.0]];
     let cmds = [
         command(ControlMode::POSITION, [1.0, 1.0, 1.5], [0.0; 3]),
-        command(ControlMode::VELOCITY_HORIZONTAL, [0.0, 0.0, 0.8], [0.05, 0.05, 0.0]),
+        command(
+            ControlMode::VELOCITY_HORIZONTAL,
+            [0.0, 0.0, 0.8],
+            [0.05, 0.05, 0.0],
+        ),
         command(ControlMode::VELOCITY, [0.0; 3], [0.0, -0.05, 0.05]),
     ];
     for kind in KINDS {
@@ -343,7 +418,11 @@ fn quadcopter_yaw_error_is_wrapped() {
         ..command(ControlMode::POSITION, [0.0, 0.0, 1.0], [0.0; 3])
     };
     m.bottom_control(true, &[c], DT_S);
-    assert!(m.bottom_rows(0)[0] < 0.0, "yaw-rate command {:?}", m.bottom_rows(0));
+    assert!(
+        m.bottom_rows(0)[0] < 0.0,
+        "yaw-rate command {:?}",
+        m.bottom_rows(0)
+    );
     let mut yaw = 0.0;
     fly(&mut m, &[c], 120.0, |_, obs| yaw = obs[0].attitude_rad[0]);
     assert!((yaw + 0.3).abs() < 0.01, "yaw {yaw}");
@@ -369,7 +448,11 @@ fn quadcopter_hovers_on_its_hover_thrust() {
     fly(&mut m, &[c], 60.0, |_, _| {});
     let mut rows = [0.0; 17];
     m.state_rows(0, &mut rows);
-    assert!((m.bottom_rows(0)[3] - 0.092 * 9.81).abs() < 1e-4, "{:?}", m.bottom_rows(0));
+    assert!(
+        (m.bottom_rows(0)[3] - 0.092 * 9.81).abs() < 1e-4,
+        "{:?}",
+        m.bottom_rows(0)
+    );
     for w in &rows[13..] {
         assert!((w - 1358.82).abs() < 0.1, "motor {w}");
     }
@@ -416,7 +499,13 @@ fn stepping_does_not_allocate() {
         let positions: Vec<[f64; 3]> = (0..16).map(|i| [i as f64, 0.0, 1.0]).collect();
         let mut m = at_rest(kind, &positions);
         let cmds: Vec<_> = (0..16)
-            .map(|i| command(ControlMode((2 + i % 8) as u32), [0.0, 1.0, 1.2], [0.05, 0.0, 0.0]))
+            .map(|i| {
+                command(
+                    ControlMode((2 + i % 8) as u32),
+                    [0.0, 1.0, 1.2],
+                    [0.05, 0.0, 0.0],
+                )
+            })
             .collect();
         let mut obs = vec![AgentObservation::default(); 16];
         let before = ALLOCATIONS.with(Cell::get);

@@ -15,7 +15,9 @@ const N_DRONES: usize = 64;
 const N_STEPS: usize = 200;
 
 fn reference(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/reference")
+        .join(name)
 }
 
 /// A numeric CSV: header names and rows.
@@ -30,16 +32,28 @@ impl Table {
         let text = std::fs::read_to_string(&path)
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
         let mut lines = text.lines();
-        let names = lines.next().expect("header").split(',').map(str::to_owned).collect();
+        let names = lines
+            .next()
+            .expect("header")
+            .split(',')
+            .map(str::to_owned)
+            .collect();
         let rows = lines
             .filter(|l| !l.trim().is_empty())
-            .map(|l| l.split(',').map(|v| v.trim().parse().expect("number")).collect())
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.trim().parse().expect("number"))
+                    .collect()
+            })
             .collect();
         Self { names, rows }
     }
 
     fn col(&self, name: &str) -> usize {
-        self.names.iter().position(|n| n == name).unwrap_or_else(|| panic!("no column {name}"))
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
     }
 
     /// The values of consecutive columns `first..first+n` of every row.
@@ -72,7 +86,7 @@ struct Worst {
 impl Worst {
     fn check(&mut self, a: f64, b: f64, floor: f64, what: impl FnOnce() -> String) {
         let rel = (a - b).abs() / b.abs().max(floor);
-        if !(rel <= self.rel) {
+        if rel.is_nan() || rel > self.rel {
             self.rel = if rel.is_nan() { f64::INFINITY } else { rel };
             self.at = format!("{} (ours {a:e}, reference {b:e})", what());
         }
@@ -87,6 +101,8 @@ const STATE_NAMES: [&str; 17] = [
     "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "p", "q", "r", "w1", "w2", "w3", "w4",
 ];
 
+// Steps, drones and rows index several parallel tables: plain indices read best.
+#[allow(clippy::needless_range_loop)]
 #[test]
 fn quadcopter_matches_the_first_200_steps_of_the_original() {
     let init = Table::read("vasarhelyi_default_initial_states.csv");
@@ -97,11 +113,23 @@ fn quadcopter_matches_the_first_200_steps_of_the_original() {
 
     assert_eq!(init.rows.len(), N_DRONES);
     let (cx, cv) = (init.col("x"), init.col("vx"));
-    let pos: Vec<[f64; 3]> = init.rows.iter().map(|r| [r[cx], r[cx + 1], r[cx + 2]]).collect();
-    let vel: Vec<[f64; 3]> = init.rows.iter().map(|r| [r[cv], r[cv + 1], r[cv + 2]]).collect();
+    let pos: Vec<[f64; 3]> = init
+        .rows
+        .iter()
+        .map(|r| [r[cx], r[cx + 1], r[cx + 2]])
+        .collect();
+    let vel: Vec<[f64; 3]> = init
+        .rows
+        .iter()
+        .map(|r| [r[cv], r[cv + 1], r[cv + 2]])
+        .collect();
 
-    let mut swarm =
-        MotionSwarm::new(MotionModelKind::Quadcopter, &MotionParams::default(), &pos, &vel);
+    let mut swarm = MotionSwarm::new(
+        MotionModelKind::Quadcopter,
+        &MotionParams::default(),
+        &pos,
+        &vel,
+    );
     assert_eq!(swarm.n_agents(), N_DRONES);
     let mut commands = vec![UpperCommand::default(); N_DRONES];
     let mut obs = vec![AgentObservation::default(); N_DRONES];
@@ -145,8 +173,9 @@ fn quadcopter_matches_the_first_200_steps_of_the_original() {
             let o = &obs[i];
             let v = [reference[3], reference[4], reference[5]];
             for k in 0..3 {
-                worst_obs.check(o.position_m[k], reference[k], FLOOR, || format!("pos {k}"));
-                worst_obs.check(o.velocity_mps[k], v[k], FLOOR, || format!("vel {k}"));
+                let at = |what: &str| format!("step {} drone {} {what} {k}", s + 1, i + 1);
+                worst_obs.check(o.position_m[k], reference[k], FLOOR, || at("position"));
+                worst_obs.check(o.velocity_mps[k], v[k], FLOOR, || at("velocity"));
                 let a_ref = (v[k] - prev_v[i][k]) / DT_S;
                 // Δv/dt loses digits to cancellation: compare to 1e-6 of gravity.
                 assert!(
@@ -166,12 +195,36 @@ fn quadcopter_matches_the_first_200_steps_of_the_original() {
             }
         }
     }
-    eprintln!("worst bottom-command relative error: {:e} at {}", worst_cb.rel, worst_cb.at);
-    eprintln!("worst state relative error: {:e} at {}", worst_state.rel, worst_state.at);
-    eprintln!("worst observation relative error: {:e} at {}", worst_obs.rel, worst_obs.at);
-    assert!(worst_cb.rel <= TOL, "bottom command: {:e} at {}", worst_cb.rel, worst_cb.at);
-    assert!(worst_state.rel <= TOL, "state: {:e} at {}", worst_state.rel, worst_state.at);
-    assert!(worst_obs.rel <= TOL, "observation: {:e} at {}", worst_obs.rel, worst_obs.at);
+    eprintln!(
+        "worst bottom-command relative error: {:e} at {}",
+        worst_cb.rel, worst_cb.at
+    );
+    eprintln!(
+        "worst state relative error: {:e} at {}",
+        worst_state.rel, worst_state.at
+    );
+    eprintln!(
+        "worst observation relative error: {:e} at {}",
+        worst_obs.rel, worst_obs.at
+    );
+    assert!(
+        worst_cb.rel <= TOL,
+        "bottom command: {:e} at {}",
+        worst_cb.rel,
+        worst_cb.at
+    );
+    assert!(
+        worst_state.rel <= TOL,
+        "state: {:e} at {}",
+        worst_state.rel,
+        worst_state.at
+    );
+    assert!(
+        worst_obs.rel <= TOL,
+        "observation: {:e} at {}",
+        worst_obs.rel,
+        worst_obs.at
+    );
 }
 
 /// ZXY Euler angles [yaw, roll, pitch] of the normalised quaternion by the spec's formulas with
@@ -190,7 +243,10 @@ fn zxy_reference(q: [f64; 4]) -> [f64; 3] {
 // Point models: hand-computed single steps.
 
 fn close(a: &[f64], b: &[f64]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-14 * y.abs().max(1.0))
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| (x - y).abs() <= 1e-14 * y.abs().max(1.0))
 }
 
 fn cmd(mode: ControlMode, pos: [f64; 3], vel: [f64; 3], acc: [f64; 3]) -> UpperCommand {
@@ -218,9 +274,17 @@ fn one_step(
     m.step(dt_s);
     let mut rows = [0.0; 6];
     assert_eq!(m.state_rows(0, &mut rows), 6);
-    let mut obs = [AgentObservation { id: 7, flags: 3, ..Default::default() }];
+    let mut obs = [AgentObservation {
+        id: 7,
+        flags: 3,
+        ..Default::default()
+    }];
     m.observe(&mut obs);
-    assert_eq!((obs[0].id, obs[0].flags), (7, 3), "observe must not touch id/flags");
+    assert_eq!(
+        (obs[0].id, obs[0].flags),
+        (7, 3),
+        "observe must not touch id/flags"
+    );
     (m.bottom_rows(0), rows, obs[0])
 }
 
@@ -231,7 +295,12 @@ fn point_mass_single_steps() {
 
     // Mode 7: horizontal velocity ff (0.4, 0), height error 0.3 → v_d = (0.4, 0, 0.3) (the vz ff
     // 0.7 is masked out, bit 4 unset); a = (v_d − v)/T_v = (0.4, 0, 0.3); x moves with the old v.
-    let c = cmd(ControlMode::VELOCITY_HORIZONTAL, [5.0, 5.0, 1.3], [0.4, 0.0, 0.7], z);
+    let c = cmd(
+        ControlMode::VELOCITY_HORIZONTAL,
+        [5.0, 5.0, 1.3],
+        [0.4, 0.0, 0.7],
+        z,
+    );
     let (b, s, o) = pm.step([0.0, 0.0, 1.0], z, c, 0.1);
     assert!(close(&b, &[0.4, 0.0, 0.3, 0.0]), "{b:?}");
     assert!(close(&s, &[0.0, 0.0, 1.0, 0.04, 0.0, 0.03]), "{s:?}");
@@ -245,11 +314,18 @@ fn point_mass_single_steps() {
     // Caps, T_v = 0.25: target (30, 40, 0) → v_d = (30, 40, 0) capped to 1.5 = (0.9, 1.2, 0);
     // a = (3.6, 4.8, 0) capped to a_max 2 = (1.2, 1.6, 0); after dt = 1, v = (1.2, 1.6, 0) is
     // capped to (0.9, 1.2, 0).
-    let pm_fast = MotionKind::pm(PointMassParams { t_v: 0.25, ..PointMassParams::default() });
+    let pm_fast = MotionKind::pm(PointMassParams {
+        t_v: 0.25,
+        ..PointMassParams::default()
+    });
     let c = cmd(ControlMode::POSITION, [30.0, 40.0, 0.0], [9.0; 3], [9.0; 3]);
     let (b, s, o) = pm_fast.step(z, z, c, 1.0);
     assert!(close(&b, &[3.6, 4.8, 0.0, 0.0]), "{b:?}");
-    assert!(close(&o.acceleration_mps2, &[1.2, 1.6, 0.0]), "{:?}", o.acceleration_mps2);
+    assert!(
+        close(&o.acceleration_mps2, &[1.2, 1.6, 0.0]),
+        "{:?}",
+        o.acceleration_mps2
+    );
     assert!(close(&s, &[0.0, 0.0, 0.0, 0.9, 1.2, 0.0]), "{s:?}");
 
     // Mode 6: 3-D velocity ff, no position loop: a = v_ff − v.
@@ -258,7 +334,12 @@ fn point_mass_single_steps() {
     assert!(close(&b, &[0.0, -0.2, 0.3, 0.0]), "{b:?}");
 
     // Mode 8: acceleration ff only.
-    let c = cmd(ControlMode::ACCELERATION, [9.0; 3], [9.0; 3], [0.1, 0.2, -0.3]);
+    let c = cmd(
+        ControlMode::ACCELERATION,
+        [9.0; 3],
+        [9.0; 3],
+        [0.1, 0.2, -0.3],
+    );
     let (b, s, _) = pm.step(z, [0.5, 0.0, 0.0], c, 0.5);
     assert!(close(&b, &[0.1, 0.2, -0.3, 0.0]), "{b:?}");
     assert!(close(&s, &[0.25, 0.0, 0.0, 0.55, 0.1, -0.15]), "{s:?}");
@@ -277,11 +358,19 @@ fn point_mass_rotation_single_steps() {
     let (b, s, o) = pmr.step([0.0, 0.0, 1.0], [0.1, 0.0, 0.0], vel7([0.0, 0.1, 0.0]), dt);
     let v = [0.1 * c7, 0.1 * s7, 0.0];
     assert!(close(&b[..3], &v) && b[3] == 0.0, "{b:?}");
-    assert!(close(&s, &[0.1 * v[0], 0.1 * v[1], 1.0, v[0], v[1], 0.0]), "{s:?}");
+    assert!(
+        close(&s, &[0.1 * v[0], 0.1 * v[1], 1.0, v[0], v[1], 0.0]),
+        "{s:?}"
+    );
     assert!(o.acceleration_mps2 == [0.0; 3] && close(&o.velocity_mps, &v));
 
     // To the right, at the desired speed 0.05.
-    let (b, _, _) = pmr.step([0.0, 0.0, 1.0], [0.1, 0.0, 0.0], vel7([0.0, -0.05, 0.0]), dt);
+    let (b, _, _) = pmr.step(
+        [0.0, 0.0, 1.0],
+        [0.1, 0.0, 0.0],
+        vel7([0.0, -0.05, 0.0]),
+        dt,
+    );
     assert!(close(&b[..3], &[0.05 * c7, -0.05 * s7, 0.0]), "{b:?}");
 
     // A turn within the limit lands on the desired velocity.
@@ -291,7 +380,12 @@ fn point_mass_rotation_single_steps() {
 
     // Height error 0.005 → v_dz = 0.05; v_d = (0.1, 0, 0.05) capped to 0.1 (3-D).
     let k = 0.1 / (0.1f64 * 0.1 + 0.05 * 0.05).sqrt();
-    let (b, _, _) = pmr.step([0.0, 0.0, 0.995], [0.1, 0.0, 0.0], vel7([0.1, 0.0, 0.0]), dt);
+    let (b, _, _) = pmr.step(
+        [0.0, 0.0, 0.995],
+        [0.1, 0.0, 0.0],
+        vel7([0.1, 0.0, 0.0]),
+        dt,
+    );
     assert!(close(&b[..3], &[0.1 * k, 0.0, 0.05 * k]), "{b:?}");
 
     // Mode 5: v_d = (x_d − x)/T_p = (0.05, 0, 0) (3-D), already in line with v.
@@ -316,7 +410,10 @@ fn point_mass_rotation_single_steps() {
     // Mode 8 is not in the pmr table: hold in place (stop), no panic.
     let c = cmd(ControlMode::ACCELERATION, [9.0; 3], [9.0; 3], [1.0; 3]);
     let (b, s, _) = pmr.step([1.0, 2.0, 3.0], [0.1, 0.0, 0.0], c, dt);
-    assert!(close(&b[..3], &z) && close(&s, &[1.0, 2.0, 3.0, 0.0, 0.0, 0.0]), "{b:?} {s:?}");
+    assert!(
+        close(&b[..3], &z) && close(&s, &[1.0, 2.0, 3.0, 0.0, 0.0, 0.0]),
+        "{b:?} {s:?}"
+    );
 }
 
 /// A point model with its parameters, for one-step checks.
@@ -329,14 +426,20 @@ impl MotionKind {
     fn pm(p: PointMassParams) -> Self {
         Self {
             kind: MotionModelKind::PointMass,
-            params: MotionParams { point_mass: p, ..MotionParams::default() },
+            params: MotionParams {
+                point_mass: p,
+                ..MotionParams::default()
+            },
         }
     }
 
     fn pmr(p: PointMassRotationParams) -> Self {
         Self {
             kind: MotionModelKind::PointMassRotation,
-            params: MotionParams { point_mass_rotation: p, ..MotionParams::default() },
+            params: MotionParams {
+                point_mass_rotation: p,
+                ..MotionParams::default()
+            },
         }
     }
 
@@ -362,8 +465,16 @@ fn quadcopter_default_scenario_speed() {
     let cmds = Table::read("vasarhelyi_default_trace_commands.csv");
     let upper = by_step(&cmds, "cu1", 12);
     let (cx, cv) = (init.col("x"), init.col("vx"));
-    let pos: Vec<[f64; 3]> = init.rows.iter().map(|r| [r[cx], r[cx + 1], r[cx + 2]]).collect();
-    let vel: Vec<[f64; 3]> = init.rows.iter().map(|r| [r[cv], r[cv + 1], r[cv + 2]]).collect();
+    let pos: Vec<[f64; 3]> = init
+        .rows
+        .iter()
+        .map(|r| [r[cx], r[cx + 1], r[cx + 2]])
+        .collect();
+    let vel: Vec<[f64; 3]> = init
+        .rows
+        .iter()
+        .map(|r| [r[cv], r[cv + 1], r[cv + 2]])
+        .collect();
     let commands: Vec<UpperCommand> = upper[0]
         .iter()
         .map(|rows| {
@@ -371,8 +482,12 @@ fn quadcopter_default_scenario_speed() {
             UpperCommand::from_rows(ControlMode::VELOCITY_HORIZONTAL, &r)
         })
         .collect();
-    let mut swarm =
-        MotionSwarm::new(MotionModelKind::Quadcopter, &MotionParams::default(), &pos, &vel);
+    let mut swarm = MotionSwarm::new(
+        MotionModelKind::Quadcopter,
+        &MotionParams::default(),
+        &pos,
+        &vel,
+    );
     let mut obs = vec![AgentObservation::default(); N_DRONES];
     const STEPS: usize = 160_400;
     let t0 = CpuClock::now();
@@ -397,8 +512,15 @@ fn quadcopter_default_scenario_speed() {
         per(observe)
     );
     swarm.observe(&mut obs);
-    assert!(obs.iter().all(|o| o.position_m.iter().all(|x| x.is_finite())));
-    assert!(per(control_step) < 100.0, "too slow: {:.1} ns/drone-step", per(control_step));
+    assert!(
+        obs.iter()
+            .all(|o| o.position_m.iter().all(|x| x.is_finite()))
+    );
+    assert!(
+        per(control_step) < 100.0,
+        "too slow: {:.1} ns/drone-step",
+        per(control_step)
+    );
 }
 
 /// This thread's CPU time (Linux `/proc/thread-self/schedstat`), else wall-clock time.
@@ -414,7 +536,10 @@ impl CpuClock {
     }
 
     fn now() -> Self {
-        Self { cpu_ns: Self::cpu_ns(), wall: std::time::Instant::now() }
+        Self {
+            cpu_ns: Self::cpu_ns(),
+            wall: std::time::Instant::now(),
+        }
     }
 
     fn kind(&self) -> &'static str {

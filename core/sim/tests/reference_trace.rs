@@ -14,8 +14,15 @@ fn csv_rows(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let path = format!("{}/../shared/reference/{name}", root());
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     (header, rows)
 }
 
@@ -44,7 +51,12 @@ fn initial_states_are_the_originals_bit_for_bit() {
     for (a, r) in frame.iter().zip(&rows) {
         let ours = [a.position_m, a.velocity_mps].concat();
         for (k, (o, t)) in ours.iter().zip(&r[1..7]).enumerate() {
-            assert_eq!(o.to_bits(), t.to_bits(), "drone {} column {k}: {o} vs {t}", r[0]);
+            assert_eq!(
+                o.to_bits(),
+                t.to_bits(),
+                "drone {} column {k}: {o} vs {t}",
+                r[0]
+            );
         }
     }
 }
@@ -69,15 +81,34 @@ fn first_200_steps_match_the_original_trace() {
             for k in 0..17 {
                 let (o, t) = (rows[k], s[3 + k]);
                 worst = worst.max((o - t).abs() / t.abs().max(1e-3));
-                assert!(close(o, t), "step {step} drone {} state {}: ours {o} original {t}", i + 1, sh[3 + k]);
+                assert!(
+                    close(o, t),
+                    "step {step} drone {} state {}: ours {o} original {t}",
+                    i + 1,
+                    sh[3 + k]
+                );
             }
             let cu = world.commands()[i].rows();
             let cb = world.motion().bottom_rows(i);
             for k in 0..12 {
-                assert!(close(cu[k], c[3 + k]), "step {step} drone {} cu{}: ours {} original {}", i + 1, k + 1, cu[k], c[3 + k]);
+                assert!(
+                    close(cu[k], c[3 + k]),
+                    "step {step} drone {} cu{}: ours {} original {}",
+                    i + 1,
+                    k + 1,
+                    cu[k],
+                    c[3 + k]
+                );
             }
             for k in 0..4 {
-                assert!(close(cb[k], c[15 + k]), "step {step} drone {} cb{}: ours {} original {}", i + 1, k + 1, cb[k], c[15 + k]);
+                assert!(
+                    close(cb[k], c[15 + k]),
+                    "step {step} drone {} cb{}: ours {} original {}",
+                    i + 1,
+                    k + 1,
+                    cb[k],
+                    c[15 + k]
+                );
             }
         }
     }

@@ -7,7 +7,10 @@ use coflyers_sim::map::{Map, generate_shills};
 use coflyers_sim::scenario::MapParams;
 
 fn reference(name: &str) -> String {
-    let path = format!("{}/../../../shared/reference/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../../shared/reference/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
@@ -17,7 +20,9 @@ fn unit_call_matches_octave() {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 5);
 
     let map = Map::from_params(&MapParams::default()).unwrap();
@@ -36,16 +41,32 @@ fn unit_call_matches_octave() {
     let defaults: Vec<f64> = vasarhelyi::PARAMS.iter().map(|p| p.default).collect();
     // SAFETY: static vtable.
     let mut inst = unsafe {
-        PluginInstance::create(vasarhelyi::vtable(), &defaults, Capacity { max_agents: 5, max_shills: shills.len() })
+        PluginInstance::create(
+            vasarhelyi::vtable(),
+            &defaults,
+            Capacity {
+                max_agents: 5,
+                max_shills: shills.len(),
+            },
+        )
     }
     .unwrap();
     let env = map.env_view(&shills);
     let mut out = vec![UpperCommand::default(); 5];
-    inst.step(0.0, 0.1, &agents, &env, None, RandomSource::none(), &mut out).unwrap();
+    inst.step(
+        0.0,
+        0.1,
+        &agents,
+        &env,
+        None,
+        RandomSource::none(),
+        &mut out,
+    )
+    .unwrap();
 
     let names = [
-        "cmd_px", "cmd_py", "cmd_pz", "cmd_pyaw", "cmd_vx", "cmd_vy", "cmd_vz", "cmd_vyaw", "cmd_ax", "cmd_ay",
-        "cmd_az", "cmd_ayaw",
+        "cmd_px", "cmd_py", "cmd_pz", "cmd_pyaw", "cmd_vx", "cmd_vy", "cmd_vz", "cmd_vyaw",
+        "cmd_ax", "cmd_ay", "cmd_az", "cmd_ayaw",
     ];
     let mut worst: f64 = 0.0;
     for (i, r) in rows.iter().enumerate() {
@@ -54,7 +75,11 @@ fn unit_call_matches_octave() {
             let (ours, theirs) = (out[i].rows()[k], r[col(n)]);
             let err = (ours - theirs).abs();
             worst = worst.max(err);
-            assert!(err <= 1e-12, "drone {} {n}: ours {ours} original {theirs} (|diff| {err:e})", i + 1);
+            assert!(
+                err <= 1e-12,
+                "drone {} {n}: ours {ours} original {theirs} (|diff| {err:e})",
+                i + 1
+            );
         }
     }
     eprintln!("worst |diff| vs Octave: {worst:e}");

@@ -47,7 +47,11 @@ impl Grid2 {
                 }
             }
         }
-        let mut cell = if cell_m.is_finite() && cell_m > 0.0 { cell_m } else { 1.0 };
+        let mut cell = if cell_m.is_finite() && cell_m > 0.0 {
+            cell_m
+        } else {
+            1.0
+        };
         let (mut nx, mut ny) = (1usize, 1usize);
         if lo[0] <= hi[0] && lo[1] <= hi[1] {
             loop {
@@ -116,11 +120,20 @@ impl Grid2 {
             out.extend(0..self.points.len() as u32);
             return;
         }
-        let (x0, x1) = (self.axis_cell(c[0] - r_m, 0, self.nx), self.axis_cell(c[0] + r_m, 0, self.nx));
-        let (y0, y1) = (self.axis_cell(c[1] - r_m, 1, self.ny), self.axis_cell(c[1] + r_m, 1, self.ny));
+        let (x0, x1) = (
+            self.axis_cell(c[0] - r_m, 0, self.nx),
+            self.axis_cell(c[0] + r_m, 0, self.nx),
+        );
+        let (y0, y1) = (
+            self.axis_cell(c[1] - r_m, 1, self.ny),
+            self.axis_cell(c[1] + r_m, 1, self.ny),
+        );
         for cy in y0..=y1 {
             let row = cy * self.nx;
-            let (s, e) = (self.cell_start[row + x0] as usize, self.cell_start[row + x1 + 1] as usize);
+            let (s, e) = (
+                self.cell_start[row + x0] as usize,
+                self.cell_start[row + x1 + 1] as usize,
+            );
             out.extend_from_slice(&self.order[s..e]);
         }
     }
@@ -135,10 +148,14 @@ mod tests {
         let mut g = Grid2::with_capacity(500);
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        let pts: Vec<[f64; 2]> = (0..500).map(|_| [rnd() * 40.0 - 20.0, rnd() * 10.0]).collect();
+        let pts: Vec<[f64; 2]> = (0..500)
+            .map(|_| [rnd() * 40.0 - 20.0, rnd() * 10.0])
+            .collect();
         g.rebuild(pts.iter().copied(), 1.3);
         let mut out = Vec::with_capacity(500);
         for q in &pts[..50] {
@@ -163,7 +180,16 @@ mod tests {
     #[test]
     fn degenerate_inputs_do_not_panic() {
         let mut g = Grid2::with_capacity(4);
-        g.rebuild([[f64::NAN, 0.0], [1.0, f64::INFINITY], [0.0, 0.0], [0.0, 0.0]].into_iter(), 0.0);
+        g.rebuild(
+            [
+                [f64::NAN, 0.0],
+                [1.0, f64::INFINITY],
+                [0.0, 0.0],
+                [0.0, 0.0],
+            ]
+            .into_iter(),
+            0.0,
+        );
         let mut out = Vec::with_capacity(4);
         g.query([0.0, 0.0], 1.0, &mut out);
         assert!(out.contains(&2) && out.contains(&3));

@@ -60,19 +60,32 @@ impl SwarmAlgorithm for Vasarhelyi {
     ) -> Result<(), StepError> {
         let n = input.agents.len();
         if n > self.capacity.max_agents {
-            return Err(StepError::invalid_input("more agents than the capacity given at create"));
+            return Err(StepError::invalid_input(
+                "more agents than the capacity given at create",
+            ));
         }
         let shills = input.env.shills;
         if shills.len() > self.capacity.max_shills {
-            return Err(StepError::invalid_input("more shill agents than the capacity given at create"));
+            return Err(StepError::invalid_input(
+                "more shill agents than the capacity given at create",
+            ));
         }
         let key = (shills.as_ptr() as usize, shills.len());
         if key != self.shill_key {
-            self.shills.rebuild(shills.iter().map(|s| [s.position_m[0], s.position_m[1]]), shills_cell(&self.params));
+            self.shills.rebuild(
+                shills.iter().map(|s| [s.position_m[0], s.position_m[1]]),
+                shills_cell(&self.params),
+            );
             self.shill_key = key;
         }
         let cell = agent_cell(&self.params, input);
-        self.agents.rebuild(input.agents.iter().map(|a| [a.position_m[0], a.position_m[1]]), cell);
+        self.agents.rebuild(
+            input
+                .agents
+                .iter()
+                .map(|a| [a.position_m[0], a.position_m[1]]),
+            cell,
+        );
         let v_all_max = input
             .agents
             .iter()

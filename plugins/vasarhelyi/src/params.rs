@@ -8,23 +8,107 @@ const BIG: f64 = 1.0e4;
 
 /// Parameters in declaration order; defaults are the original's `parameters.xml`.
 pub const PARAMS: [ParamSpec; 17] = [
-    ParamSpec::new("r_com", "m", 8.0, 0.0, BIG, "communication radius (horizontal); also the shill interaction radius"),
-    ParamSpec::new("v_flock", "m/s", 0.2, 0.0, 100.0, "preferred flocking speed"),
+    ParamSpec::new(
+        "r_com",
+        "m",
+        8.0,
+        0.0,
+        BIG,
+        "communication radius (horizontal); also the shill interaction radius",
+    ),
+    ParamSpec::new(
+        "v_flock",
+        "m/s",
+        0.2,
+        0.0,
+        100.0,
+        "preferred flocking speed",
+    ),
     ParamSpec::new("r_rep_0", "m", 1.68958, 0.0, BIG, "repulsion range"),
     ParamSpec::new("p_rep", "1/s", 0.95398, 0.0, BIG, "repulsion gain"),
-    ParamSpec::new("r_frict_0", "m", 5.6507, 0.0, BIG, "alignment stopping-point offset"),
+    ParamSpec::new(
+        "r_frict_0",
+        "m",
+        5.6507,
+        0.0,
+        BIG,
+        "alignment stopping-point offset",
+    ),
     ParamSpec::new("c_frict", "1", 0.31105, 0.0, BIG, "alignment gain"),
-    ParamSpec::new("v_frict", "m/s", 0.05056, 0.0, 100.0, "smallest allowed velocity difference"),
-    ParamSpec::new("p_frict", "1/s", 2.6554, 1e-9, BIG, "alignment braking-curve gain"),
-    ParamSpec::new("a_frict", "m/s^2", 0.28243, 1e-9, BIG, "alignment braking-curve acceleration"),
-    ParamSpec::new("r_shill_0", "m", 0.31146, 0.0, BIG, "wall stopping-point offset"),
+    ParamSpec::new(
+        "v_frict",
+        "m/s",
+        0.05056,
+        0.0,
+        100.0,
+        "smallest allowed velocity difference",
+    ),
+    ParamSpec::new(
+        "p_frict",
+        "1/s",
+        2.6554,
+        1e-9,
+        BIG,
+        "alignment braking-curve gain",
+    ),
+    ParamSpec::new(
+        "a_frict",
+        "m/s^2",
+        0.28243,
+        1e-9,
+        BIG,
+        "alignment braking-curve acceleration",
+    ),
+    ParamSpec::new(
+        "r_shill_0",
+        "m",
+        0.31146,
+        0.0,
+        BIG,
+        "wall stopping-point offset",
+    ),
     ParamSpec::new("v_shill", "m/s", 0.60997, 0.0, 100.0, "shill agent speed"),
-    ParamSpec::new("p_shill", "1/s", 9.4705, 1e-9, BIG, "wall braking-curve gain"),
-    ParamSpec::new("a_shill", "m/s^2", 0.45071, 1e-9, BIG, "wall braking-curve acceleration"),
-    ParamSpec::new("v_max", "m/s", 0.24, 0.0, 100.0, "output speed cap (the original derives it as 1.2 * v_flock)"),
-    ParamSpec::new("dim", "1", 2.0, 2.0, 2.0, "algorithm dimension; only 2 exists (the original crashes with 3)"),
+    ParamSpec::new(
+        "p_shill",
+        "1/s",
+        9.4705,
+        1e-9,
+        BIG,
+        "wall braking-curve gain",
+    ),
+    ParamSpec::new(
+        "a_shill",
+        "m/s^2",
+        0.45071,
+        1e-9,
+        BIG,
+        "wall braking-curve acceleration",
+    ),
+    ParamSpec::new(
+        "v_max",
+        "m/s",
+        0.24,
+        0.0,
+        100.0,
+        "output speed cap (the original derives it as 1.2 * v_flock)",
+    ),
+    ParamSpec::new(
+        "dim",
+        "1",
+        2.0,
+        2.0,
+        2.0,
+        "algorithm dimension; only 2 exists (the original crashes with 3)",
+    ),
     ParamSpec::new("height", "m", 0.7, -BIG, 1.0e5, "commanded flight altitude"),
-    ParamSpec::new("dr_shill", "m", 0.1, 1e-6, BIG, "shill spacing; read by the host's shill generator (map.shill.spacing_m)"),
+    ParamSpec::new(
+        "dr_shill",
+        "m",
+        0.1,
+        1e-6,
+        BIG,
+        "shill spacing; read by the host's shill generator (map.shill.spacing_m)",
+    ),
 ];
 
 /// Typed parameter values.
@@ -55,7 +139,9 @@ impl Params {
         }
         for (spec, &x) in PARAMS.iter().zip(v) {
             if !spec.accepts(x) {
-                return Err(StepError::invalid_input("a parameter is outside its declared range"));
+                return Err(StepError::invalid_input(
+                    "a parameter is outside its declared range",
+                ));
             }
         }
         Ok(Self {
@@ -93,7 +179,8 @@ impl Params {
     /// Distance beyond which a shill cannot act on an agent of speed `speed_i`
     /// (|v_i − v_shill·e| ≤ |v_i| + v_shill must exceed D(d − r_shill_0)).
     pub fn shill_cutoff(&self, speed_i: f64) -> f64 {
-        let r = self.r_shill_0 + braking_distance(speed_i + self.v_shill, self.a_shill, self.p_shill);
+        let r =
+            self.r_shill_0 + braking_distance(speed_i + self.v_shill, self.a_shill, self.p_shill);
         self.r_com.min(r)
     }
 }

@@ -51,7 +51,11 @@ pub fn desired_velocity(
     let flock = if speed == 0.0 {
         let u = [random.uniform(), random.uniform()];
         let nu = norm2(u);
-        if nu > 0.0 { [p.v_flock * u[0] / nu, p.v_flock * u[1] / nu] } else { [0.0, 0.0] }
+        if nu > 0.0 {
+            [p.v_flock * u[0] / nu, p.v_flock * u[1] / nu]
+        } else {
+            [0.0, 0.0]
+        }
     } else {
         [p.v_flock * vel[0] / speed, p.v_flock * vel[1] / speed]
     };
@@ -85,9 +89,14 @@ pub fn desired_velocity(
             rep[0] += k * r_ij[0];
             rep[1] += k * r_ij[1];
         }
-        let v_ij = [vel[0] - other.velocity_mps[0], vel[1] - other.velocity_mps[1]];
+        let v_ij = [
+            vel[0] - other.velocity_mps[0],
+            vel[1] - other.velocity_mps[1],
+        ];
         let dv = norm2(v_ij);
-        let allowed = p.v_frict.max(braking_speed(d - p.r_frict_0, p.a_frict, p.p_frict));
+        let allowed = p
+            .v_frict
+            .max(braking_speed(d - p.r_frict_0, p.a_frict, p.p_frict));
         if dv > allowed {
             let k = (dv - allowed) / dv;
             frict[0] += k * v_ij[0];
@@ -117,7 +126,10 @@ pub fn desired_velocity(
     in_index_order(candidates, input.env.shills.len());
     for &s in candidates.iter() {
         let sh = &input.env.shills[s as usize];
-        add_shill([sh.position_m[0], sh.position_m[1]], [sh.direction[0], sh.direction[1]]);
+        add_shill(
+            [sh.position_m[0], sh.position_m[1]],
+            [sh.direction[0], sh.direction[1]],
+        );
     }
     if let Some(t) = input.env.terrain {
         let (x0, y0) = (t.origin_m[0], t.origin_m[1]);
@@ -125,7 +137,10 @@ pub fn desired_velocity(
         // 1-based indices as in the original; cell (r, c) sits at (c·dx + x0, r·dy + y0).
         let r_sub = ((pos[1] - y0) / dy).floor();
         let c_sub = ((pos[0] - x0) / dx).floor();
-        let (hr, hc) = ((TERRAIN_WINDOW_M / dy).floor(), (TERRAIN_WINDOW_M / dx).floor());
+        let (hr, hc) = (
+            (TERRAIN_WINDOW_M / dy).floor(),
+            (TERRAIN_WINDOW_M / dx).floor(),
+        );
         let clip = |v: f64, n: usize| v.max(1.0).min(n as f64) as usize;
         let (r_lo, r_hi) = (clip(r_sub - hr, t.rows), clip(r_sub + hr, t.rows));
         let (c_lo, c_hi) = (clip(c_sub - hc, t.cols), clip(c_sub + hc, t.cols));

@@ -39,7 +39,16 @@ fn step_does_not_allocate() {
     let mut inst = common::instance(&Params::default_values(), n, shills.len());
     let mut out = vec![UpperCommand::default(); n];
     // First step sizes nothing new either, but warm up anyway.
-    inst.step(0.0, 0.1, &agents, &env, None, RandomSource::none(), &mut out).unwrap();
+    inst.step(
+        0.0,
+        0.1,
+        &agents,
+        &env,
+        None,
+        RandomSource::none(),
+        &mut out,
+    )
+    .unwrap();
     let before = ALLOCS.load(Ordering::SeqCst);
     for t in 0..2000 {
         // Move the swarm so the grid is rebuilt with other extents and cell sizes.
@@ -48,8 +57,22 @@ fn step_does_not_allocate() {
             a.position_m[1] += c.velocity_mps[1] * 0.1;
             a.velocity_mps = c.velocity_mps;
         }
-        inst.step(t as f64 * 0.1, 0.1, &agents, &env, None, RandomSource::none(), &mut out).unwrap();
+        inst.step(
+            t as f64 * 0.1,
+            0.1,
+            &agents,
+            &env,
+            None,
+            RandomSource::none(),
+            &mut out,
+        )
+        .unwrap();
     }
     let after = ALLOCS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "step allocated {} times in 2000 ticks", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "step allocated {} times in 2000 ticks",
+        after - before
+    );
 }

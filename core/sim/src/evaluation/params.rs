@@ -16,6 +16,10 @@ pub struct Evaluation0Params {
 
 impl Default for Evaluation0Params {
     fn default() -> Self {
-        Self { v_flock: 0.2, r_coll: 0.4, a_tol: 3e-5 }
+        Self {
+            v_flock: 0.2,
+            r_coll: 0.4,
+            a_tol: 3e-5,
+        }
     }
 }

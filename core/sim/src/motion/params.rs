@@ -21,7 +21,12 @@ pub struct PointMassParams {
 
 impl Default for PointMassParams {
     fn default() -> Self {
-        Self { a_max: 2.0, v_max: 1.5, t_p: 1.0, t_v: 1.0 }
+        Self {
+            a_max: 2.0,
+            v_max: 1.5,
+            t_p: 1.0,
+            t_v: 1.0,
+        }
     }
 }
 
@@ -40,7 +45,11 @@ pub struct PointMassRotationParams {
 
 impl Default for PointMassRotationParams {
     fn default() -> Self {
-        Self { speed_max: 0.1, theta_max: 0.7, t_p: 0.1 }
+        Self {
+            speed_max: 0.1,
+            theta_max: 0.7,
+            t_p: 0.1,
+        }
     }
 }
 

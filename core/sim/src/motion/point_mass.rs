@@ -36,13 +36,24 @@ pub(crate) fn cap_norm(v: V3, max: f64) -> V3 {
 impl PointMassSwarm {
     /// Agents at the given positions (m) and velocities (m/s), zero acceleration and command.
     pub fn new(p: &PointMassParams, positions_m: &[V3], velocities_mps: &[V3]) -> Self {
-        assert_eq!(positions_m.len(), velocities_mps.len(), "one velocity per position");
+        assert_eq!(
+            positions_m.len(),
+            velocities_mps.len(),
+            "one velocity per position"
+        );
         let agents = positions_m
             .iter()
             .zip(velocities_mps)
-            .map(|(&x, &v)| Agent { position_m: x, velocity_mps: v, ..Agent::default() })
+            .map(|(&x, &v)| Agent {
+                position_m: x,
+                velocity_mps: v,
+                ..Agent::default()
+            })
             .collect();
-        Self { p: p.clone(), agents }
+        Self {
+            p: p.clone(),
+            agents,
+        }
     }
 
     /// Number of agents.
@@ -52,7 +63,11 @@ impl PointMassSwarm {
 
     /// Writes position, velocity, acceleration (last dstates) and zero attitude.
     pub fn observe(&self, out: &mut [AgentObservation]) {
-        assert_eq!(out.len(), self.agents.len(), "one observation slot per agent");
+        assert_eq!(
+            out.len(),
+            self.agents.len(),
+            "one observation slot per agent"
+        );
         for (o, a) in out.iter_mut().zip(&self.agents) {
             o.position_m = a.position_m;
             o.velocity_mps = a.velocity_mps;
@@ -76,7 +91,10 @@ impl PointMassSwarm {
                 }
                 None => {
                     let target = *a.hold_m.get_or_insert(a.position_m);
-                    let hold = UpperCommand { position_m: target, ..UpperCommand::default() };
+                    let hold = UpperCommand {
+                        position_m: target,
+                        ..UpperCommand::default()
+                    };
                     control(p, BottomMask::POSITION, a.position_m, a.velocity_mps, &hold)
                 }
             };
@@ -100,7 +118,10 @@ impl PointMassSwarm {
 
     /// Applies `f` to every agent's position (for the periodic wrap).
     pub(crate) fn for_each_position(&mut self, f: impl FnMut(&mut V3)) {
-        self.agents.iter_mut().map(|a| &mut a.position_m).for_each(f);
+        self.agents
+            .iter_mut()
+            .map(|a| &mut a.position_m)
+            .for_each(f);
     }
 
     /// x, y, z, vx, vy, vz of agent `i`; returns 6.

@@ -29,13 +29,24 @@ pub struct PointMassRotationSwarm {
 impl PointMassRotationSwarm {
     /// Agents at the given positions (m) and velocities (m/s), zero command.
     pub fn new(p: &PointMassRotationParams, positions_m: &[V3], velocities_mps: &[V3]) -> Self {
-        assert_eq!(positions_m.len(), velocities_mps.len(), "one velocity per position");
+        assert_eq!(
+            positions_m.len(),
+            velocities_mps.len(),
+            "one velocity per position"
+        );
         let agents = positions_m
             .iter()
             .zip(velocities_mps)
-            .map(|(&x, &v)| Agent { position_m: x, velocity_mps: v, ..Agent::default() })
+            .map(|(&x, &v)| Agent {
+                position_m: x,
+                velocity_mps: v,
+                ..Agent::default()
+            })
             .collect();
-        Self { p: p.clone(), agents }
+        Self {
+            p: p.clone(),
+            agents,
+        }
     }
 
     /// Number of agents.
@@ -46,7 +57,11 @@ impl PointMassRotationSwarm {
     /// Writes position, velocity, zero acceleration (dstates rows 4–6 are always 0) and zero
     /// attitude.
     pub fn observe(&self, out: &mut [AgentObservation]) {
-        assert_eq!(out.len(), self.agents.len(), "one observation slot per agent");
+        assert_eq!(
+            out.len(),
+            self.agents.len(),
+            "one observation slot per agent"
+        );
         for (o, a) in out.iter_mut().zip(&self.agents) {
             o.position_m = a.position_m;
             o.velocity_mps = a.velocity_mps;
@@ -76,7 +91,10 @@ impl PointMassRotationSwarm {
                 }
                 None => {
                     let target = *a.hold_m.get_or_insert(a.position_m);
-                    let hold = UpperCommand { position_m: target, ..UpperCommand::default() };
+                    let hold = UpperCommand {
+                        position_m: target,
+                        ..UpperCommand::default()
+                    };
                     let m = BottomMask::POSITION;
                     control(p, max_turn_rad, m, a.position_m, a.velocity_mps, &hold)
                 }
@@ -96,7 +114,10 @@ impl PointMassRotationSwarm {
 
     /// Applies `f` to every agent's position (for the periodic wrap).
     pub(crate) fn for_each_position(&mut self, f: impl FnMut(&mut V3)) {
-        self.agents.iter_mut().map(|a| &mut a.position_m).for_each(f);
+        self.agents
+            .iter_mut()
+            .map(|a| &mut a.position_m)
+            .for_each(f);
     }
 
     /// x, y, z, vx, vy, vz of agent `i`; returns 6.
@@ -160,7 +181,11 @@ fn control(
         vd = add(vd, c.velocity_mps);
     }
     let vd = cap_norm(vd, p.speed_max);
-    if m.v_pos() { turn_horizontal(max_turn_rad, v, vd) } else { turn_3d(max_turn_rad, v, vd) }
+    if m.v_pos() {
+        turn_horizontal(max_turn_rad, v, vd)
+    } else {
+        turn_3d(max_turn_rad, v, vd)
+    }
 }
 
 /// Height-holding masks: rotate the horizontal velocity towards the desired one by at most
@@ -197,6 +222,9 @@ fn turn_3d(max_turn_rad: f64, v: V3, vd: V3) -> V3 {
     let theta = angle_between(dot(v, vd), nv, nd).min(max_turn_rad);
     let (s, co) = theta.sin_cos();
     let u = scale(v, 1.0 / nv);
-    let r = add(add(scale(u, co), scale(cross(n, u), s)), scale(n, dot(n, u) * (1.0 - co)));
+    let r = add(
+        add(scale(u, co), scale(cross(n, u), s)),
+        scale(n, dot(n, u) * (1.0 - co)),
+    );
     scale(r, nd)
 }

@@ -16,7 +16,8 @@ use crate::math::V3;
 pub enum MotionSwarm {
     PointMass(PointMassSwarm),
     PointMassRotation(PointMassRotationSwarm),
-    Quadcopter(QuadcopterSwarm),
+    /// Boxed: much larger than the point models (lane-group constants and buffers).
+    Quadcopter(Box<QuadcopterSwarm>),
 }
 
 /// Calls `$body` with `$m` bound to the inner model.
@@ -44,15 +45,23 @@ impl MotionSwarm {
         velocities_mps: &[V3],
     ) -> Self {
         match kind {
-            MotionModelKind::PointMass => {
-                Self::PointMass(PointMassSwarm::new(&params.point_mass, positions_m, velocities_mps))
+            MotionModelKind::PointMass => Self::PointMass(PointMassSwarm::new(
+                &params.point_mass,
+                positions_m,
+                velocities_mps,
+            )),
+            MotionModelKind::PointMassRotation => {
+                Self::PointMassRotation(PointMassRotationSwarm::new(
+                    &params.point_mass_rotation,
+                    positions_m,
+                    velocities_mps,
+                ))
             }
-            MotionModelKind::PointMassRotation => Self::PointMassRotation(
-                PointMassRotationSwarm::new(&params.point_mass_rotation, positions_m, velocities_mps),
-            ),
-            MotionModelKind::Quadcopter => {
-                Self::Quadcopter(QuadcopterSwarm::new(&params.quadcopter, positions_m, velocities_mps))
-            }
+            MotionModelKind::Quadcopter => Self::Quadcopter(Box::new(QuadcopterSwarm::new(
+                &params.quadcopter,
+                positions_m,
+                velocities_mps,
+            ))),
         }
     }
 

@@ -49,7 +49,11 @@ pub enum RngKind {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum InitialPositions {
     /// Row-by-row grid: agent k at `origin + (k mod columns, k div columns, 0) · spacing`.
-    Grid { columns: usize, spacing_m: f64, origin_m: [f64; 3] },
+    Grid {
+        columns: usize,
+        spacing_m: f64,
+        origin_m: [f64; 3],
+    },
     /// Per-axis expressions in `k` (0-based agent index) and `number`, evaluated left to right
     /// as MATLAB does, so imported scenarios reproduce the original's start bit for bit.
     Formula { x: String, y: String, z: String },
@@ -83,7 +87,12 @@ pub struct ShillParams {
 
 impl Default for ShillParams {
     fn default() -> Self {
-        Self { activate: true, spacing_m: 0.1, height_m: 0.7, dim: 2 }
+        Self {
+            activate: true,
+            spacing_m: 0.1,
+            height_m: 0.7,
+            dim: 2,
+        }
     }
 }
 
@@ -190,7 +199,11 @@ pub struct SourceMap {
 impl SourceMap {
     /// `"file:line: key"`, or just the key where its place is unknown (e.g. a default).
     pub fn describe(&self, key: &str) -> String {
-        let file = self.file.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "<scenario>".into());
+        let file = self
+            .file
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "<scenario>".into());
         match self.lines.get(key) {
             Some(line) => format!("{file}:{line}: {key}"),
             None => format!("{file}: {key}"),

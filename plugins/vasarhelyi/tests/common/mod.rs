@@ -26,7 +26,11 @@ pub fn swarm(n: usize, half: f64, seed: u64) -> Vec<AgentObservation> {
     (0..n)
         .map(|i| AgentObservation {
             id: i as u32,
-            position_m: [(r.next() * 2.0 - 1.0) * half, (r.next() * 2.0 - 1.0) * half, 0.7],
+            position_m: [
+                (r.next() * 2.0 - 1.0) * half,
+                (r.next() * 2.0 - 1.0) * half,
+                0.7,
+            ],
             velocity_mps: [(r.next() - 0.5) * 0.6, (r.next() - 0.5) * 0.6, 0.0],
             ..Default::default()
         })
@@ -39,10 +43,22 @@ pub fn square_shills(half: f64, dr: f64) -> Vec<ShillAgent> {
     let mut out = Vec::new();
     for k in 0..=n {
         let t = -half + k as f64 * dr;
-        out.push(ShillAgent { position_m: [-half, t, 0.7], direction: [1.0, 0.0, 0.0] });
-        out.push(ShillAgent { position_m: [half, t, 0.7], direction: [-1.0, 0.0, 0.0] });
-        out.push(ShillAgent { position_m: [t, -half, 0.7], direction: [0.0, 1.0, 0.0] });
-        out.push(ShillAgent { position_m: [t, half, 0.7], direction: [0.0, -1.0, 0.0] });
+        out.push(ShillAgent {
+            position_m: [-half, t, 0.7],
+            direction: [1.0, 0.0, 0.0],
+        });
+        out.push(ShillAgent {
+            position_m: [half, t, 0.7],
+            direction: [-1.0, 0.0, 0.0],
+        });
+        out.push(ShillAgent {
+            position_m: [t, -half, 0.7],
+            direction: [0.0, 1.0, 0.0],
+        });
+        out.push(ShillAgent {
+            position_m: [t, half, 0.7],
+            direction: [0.0, -1.0, 0.0],
+        });
     }
     out
 }
@@ -50,7 +66,12 @@ pub fn square_shills(half: f64, dr: f64) -> Vec<ShillAgent> {
 /// An environment view borrowing `shills`.
 pub fn env(shills: &[ShillAgent], half: f64) -> EnvironmentView {
     EnvironmentView {
-        arena: ArenaView { min_m: [-half, -half, 0.0], max_m: [half, half, 2.0], walled_axes: 7, periodic_axes: 0 },
+        arena: ArenaView {
+            min_m: [-half, -half, 0.0],
+            max_m: [half, half, 2.0],
+            walled_axes: 7,
+            periodic_axes: 0,
+        },
         shills: shills.as_ptr(),
         n_shills: shills.len() as u32,
         n_obstacles: 0,
@@ -71,13 +92,27 @@ pub fn env(shills: &[ShillAgent], half: f64) -> EnvironmentView {
 /// A static-linked instance with the given parameter values.
 pub fn instance(values: &[f64], max_agents: usize, max_shills: usize) -> PluginInstance {
     // SAFETY: the static vtable lives for the whole program.
-    unsafe { PluginInstance::create(vasarhelyi::vtable(), values, Capacity { max_agents, max_shills }) }
-        .expect("create")
+    unsafe {
+        PluginInstance::create(
+            vasarhelyi::vtable(),
+            values,
+            Capacity {
+                max_agents,
+                max_shills,
+            },
+        )
+    }
+    .expect("create")
 }
 
 /// Runs one step and returns the commands.
-pub fn step(inst: &mut PluginInstance, agents: &[AgentObservation], env: &EnvironmentView) -> Vec<UpperCommand> {
+pub fn step(
+    inst: &mut PluginInstance,
+    agents: &[AgentObservation],
+    env: &EnvironmentView,
+) -> Vec<UpperCommand> {
     let mut out = vec![UpperCommand::default(); agents.len()];
-    inst.step(0.1, 0.1, agents, env, None, RandomSource::none(), &mut out).expect("step");
+    inst.step(0.1, 0.1, agents, env, None, RandomSource::none(), &mut out)
+        .expect("step");
     out
 }

@@ -12,7 +12,7 @@ mod dynamics;
 
 use coflyers_abi::{AgentObservation, UpperCommand};
 
-use super::lanes::{Wide, LANES};
+use super::lanes::{LANES, Wide};
 use super::masks::BottomMask;
 use super::params::QuadcopterParams;
 use super::pid::PidClock;
@@ -56,21 +56,32 @@ impl QuadcopterSwarm {
     /// Drones at the given positions (m) and velocities (m/s), level (identity quaternion),
     /// zero body rates, motors stopped, zero bottom command.
     pub fn new(p: &QuadcopterParams, positions_m: &[V3], velocities_mps: &[V3]) -> Self {
-        assert_eq!(positions_m.len(), velocities_mps.len(), "one velocity per position");
+        assert_eq!(
+            positions_m.len(),
+            velocities_mps.len(),
+            "one velocity per position"
+        );
         let n = positions_m.len();
         let groups = (0..n.div_ceil(LANES))
             .map(|g| {
                 let mut s = [Wide::ZERO; STATE_ROWS];
                 s[6] = Wide::ONE;
                 for l in 0..LANES {
-                    if let (Some(x), Some(v)) = (positions_m.get(g * LANES + l), velocities_mps.get(g * LANES + l)) {
+                    if let (Some(x), Some(v)) = (
+                        positions_m.get(g * LANES + l),
+                        velocities_mps.get(g * LANES + l),
+                    ) {
                         for k in 0..3 {
                             s[k].0[l] = x[k];
                             s[3 + k].0[l] = v[k];
                         }
                     }
                 }
-                Group { body: Body::new(s), cmd: [Wide::ZERO; 4], mem: ControlMemory::default() }
+                Group {
+                    body: Body::new(s),
+                    cmd: [Wide::ZERO; 4],
+                    mem: ControlMemory::default(),
+                }
             })
             .collect::<Vec<_>>();
         let holds = vec![None; groups.len() * LANES];
@@ -107,7 +118,11 @@ impl QuadcopterSwarm {
             o.position_m = [b.s[0].0[l], b.s[1].0[l], b.s[2].0[l]];
             o.velocity_mps = [b.s[3].0[l], b.s[4].0[l], b.s[5].0[l]];
             o.acceleration_mps2 = [b.acc[0].0[l], b.acc[1].0[l], b.acc[2].0[l]];
-            o.attitude_rad = [b.att.yaw_rad.0[l], b.att.roll_rad.0[l], b.att.pitch_rad.0[l]];
+            o.attitude_rad = [
+                b.att.yaw_rad.0[l],
+                b.att.roll_rad.0[l],
+                b.att.pitch_rad.0[l],
+            ];
         }
     }
 
@@ -140,7 +155,13 @@ impl QuadcopterSwarm {
     /// mode is unknown).
     fn build_inputs(&mut self, commands: &[UpperCommand]) {
         let lanes = self.holds.chunks_exact_mut(LANES);
-        for (g, ((grp, inp), holds)) in self.groups.iter().zip(&mut self.inputs).zip(lanes).enumerate() {
+        for (g, ((grp, inp), holds)) in self
+            .groups
+            .iter()
+            .zip(&mut self.inputs)
+            .zip(lanes)
+            .enumerate()
+        {
             let body = &grp.body;
             for (l, hold) in holds.iter_mut().enumerate() {
                 let c = commands.get(g * LANES + l);
@@ -262,9 +283,8 @@ impl Kernel {
     }
 }
 
-// One lane group per call: the loops over groups stay scalar (left to itself, LLVM vectorises
-// them *across* groups, with a shuffle for every lane, which is slower), while each group's
-// body becomes straight SIMD code.
+// One lane group per call, so that the loops over lanes inside each kernel are what the
+// compiler vectorises (vectorising the loop over groups instead costs a shuffle per lane).
 
 /// Declares a group kernel in the portable build and, on x86-64, in AVX2 and AVX-512 builds.
 macro_rules! kernels {
@@ -293,7 +313,7 @@ kernels! {
         ctl: &Controller, g: &mut Group, reset: bool, clock: &PidClock, inp: &ControlInput
     ) {
         let s = &g.body.s;
-        g.cmd = ctl.command(&mut g.mem, reset, clock, inp, &s[0..3], &s[3..6], &g.body.att);
+        ctl.command(&mut g.mem, reset, clock, inp, &s[0..3], &s[3..6], &g.body.att, &mut g.cmd);
     }
 }
 
@@ -309,7 +329,10 @@ fn same_bits(a: &[UpperCommand], b: &[UpperCommand]) -> bool {
     as_bytes(a) == as_bytes(b)
 }
 
-const _: () = assert!(size_of::<UpperCommand>() == 2 * 4 + 12 * 8, "UpperCommand has no padding");
+const _: () = assert!(
+    size_of::<UpperCommand>() == 2 * 4 + 12 * 8,
+    "UpperCommand has no padding"
+);
 
 /// The bytes of a command list.
 fn as_bytes(c: &[UpperCommand]) -> &[u8] {
