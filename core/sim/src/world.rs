@@ -182,10 +182,12 @@ impl World {
         for (i, a) in truth.iter_mut().enumerate() {
             a.id = i as u32;
         }
+        // Upper ticks of the whole run (t = 0 included), so recording never reallocates.
+        let upper_capacity = (total_steps / rate_upper + 2) as usize;
         let metrics = MetricSeries {
             names: Evaluation0::NAMES.iter().map(|s| s.to_string()).collect(),
-            times_s: Vec::with_capacity((total_steps / rate_upper + 2) as usize),
-            values: Vec::with_capacity((total_steps / rate_upper + 2) as usize * 5),
+            times_s: Vec::with_capacity(upper_capacity),
+            values: Vec::with_capacity(upper_capacity * 5),
         };
         let mut world = Self {
             eval: Evaluation0::new(&s.evaluation.evaluation_0, n),
@@ -214,7 +216,7 @@ impl World {
             },
             record_trajectory: true,
             metrics,
-            metric_rows: Vec::new(),
+            metric_rows: Vec::with_capacity(upper_capacity),
             faults: 0,
         };
         // t = 0, count = 1 (before the original's loop).

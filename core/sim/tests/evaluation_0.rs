@@ -1,8 +1,6 @@
 //! evaluation_0: per-step metrics on hand-made swarms, the exact fast pair metrics against
 //! all pairs, the fitness formula, and no allocation per step.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::time::Instant;
 
 use coflyers_abi::observation::AgentObservation;
@@ -11,39 +9,12 @@ use coflyers_sim::evaluation::params::Evaluation0Params;
 use coflyers_sim::map::Map;
 use coflyers_sim::scenario::MapParams;
 
-/// Counts this thread's allocations, so the no-allocation test ignores other test threads.
-struct Counting;
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: coflyers_testkit::CountingAllocator = coflyers_testkit::CountingAllocator;
 
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
+use coflyers_testkit::allocations;
 
-/// SplitMix64, enough for reproducible test inputs.
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
+use coflyers_testkit::SplitMix64 as Rng;
 
 fn agent(p: [f64; 3], v: [f64; 3]) -> AgentObservation {
     AgentObservation {

@@ -2,9 +2,6 @@
 //! model-specific behaviours (per-agent PID memory, the bug #12 fix, yaw wrap, unknown modes,
 //! no allocation per step).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use coflyers_abi::{AgentObservation, ControlMode, UpperCommand};
 use coflyers_sim::motion::MotionSwarm;
 use coflyers_sim::motion::params::{MotionModelKind, MotionParams};
@@ -462,36 +459,8 @@ fn quadcopter_hovers_on_its_hover_thrust() {
 // ---------------------------------------------------------------------------------------------
 // No allocation per step.
 
-struct CountingAllocator;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count_allocation() {
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: forwards to the system allocator; the counter is a plain thread-local cell.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_allocation();
-        // SAFETY: caller's contract.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: caller's contract.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_allocation();
-        // SAFETY: caller's contract.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: coflyers_testkit::CountingAllocator = coflyers_testkit::CountingAllocator;
 
 #[test]
 fn stepping_does_not_allocate() {
@@ -508,17 +477,17 @@ fn stepping_does_not_allocate() {
             })
             .collect();
         let mut obs = vec![AgentObservation::default(); 16];
-        let before = ALLOCATIONS.with(Cell::get);
+        let before = coflyers_testkit::allocations();
         for s in 0..100 {
             m.bottom_control(s == 0, &cmds, DT_S);
             m.step(DT_S);
             m.wrap_periodic([-5.0; 3], [5.0; 3], 0b111);
             m.observe(&mut obs);
         }
-        let after = ALLOCATIONS.with(Cell::get);
+        let after = coflyers_testkit::allocations();
         assert_eq!(after - before, 0, "{kind:?} allocated per step");
         // The counter works.
         drop(std::hint::black_box(vec![1u8; 8]));
-        assert!(ALLOCATIONS.with(Cell::get) > after);
+        assert!(coflyers_testkit::allocations() > after);
     }
 }

@@ -3,32 +3,12 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use coflyers_abi::{RandomSource, UpperCommand};
+use coflyers_testkit::{CountingAllocator, allocations};
 use vasarhelyi::Params;
 
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn step_does_not_allocate() {
@@ -49,7 +29,7 @@ fn step_does_not_allocate() {
         &mut out,
     )
     .unwrap();
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocations();
     for t in 0..2000 {
         // Move the swarm so the grid is rebuilt with other extents and cell sizes.
         for (a, c) in agents.iter_mut().zip(&out) {
@@ -68,7 +48,7 @@ fn step_does_not_allocate() {
         )
         .unwrap();
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = allocations();
     assert_eq!(
         after - before,
         0,

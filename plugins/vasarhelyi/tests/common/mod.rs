@@ -7,31 +7,18 @@ use coflyers_abi::{
     UpperCommand,
 };
 
-/// SplitMix64, so tests need no RNG crate.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// `n` agents uniformly in [-half, half]² at z = 0.7 with speeds up to 0.3 m/s.
 pub fn swarm(n: usize, half: f64, seed: u64) -> Vec<AgentObservation> {
-    let mut r = Rng(seed);
+    let mut r = coflyers_testkit::SplitMix64(seed);
     (0..n)
         .map(|i| AgentObservation {
             id: i as u32,
             position_m: [
-                (r.next() * 2.0 - 1.0) * half,
-                (r.next() * 2.0 - 1.0) * half,
+                (r.next_f64() * 2.0 - 1.0) * half,
+                (r.next_f64() * 2.0 - 1.0) * half,
                 0.7,
             ],
-            velocity_mps: [(r.next() - 0.5) * 0.6, (r.next() - 0.5) * 0.6, 0.0],
+            velocity_mps: [(r.next_f64() - 0.5) * 0.6, (r.next_f64() - 0.5) * 0.6, 0.0],
             ..Default::default()
         })
         .collect()
