@@ -78,7 +78,13 @@ impl SwarmAlgorithm for Vasarhelyi {
             );
             self.shill_key = key;
         }
-        let cell = agent_cell(&self.params, input);
+        let v_all_max = input
+            .agents
+            .iter()
+            .map(|a| speed_2d(a.velocity_mps))
+            .fold(0.0, f64::max);
+        // Cell size: the largest interaction cutoff any agent can have this tick.
+        let cell = self.params.neighbour_cutoff(v_all_max, v_all_max);
         self.agents.rebuild(
             input
                 .agents
@@ -86,11 +92,6 @@ impl SwarmAlgorithm for Vasarhelyi {
                 .map(|a| [a.position_m[0], a.position_m[1]]),
             cell,
         );
-        let v_all_max = input
-            .agents
-            .iter()
-            .map(|a| a.velocity_mps[0].hypot(a.velocity_mps[1]))
-            .fold(0.0, f64::max);
         for (i, cmd) in out.iter_mut().enumerate() {
             let v = terms::desired_velocity(
                 &self.params,
@@ -120,14 +121,9 @@ impl SwarmAlgorithm for Vasarhelyi {
     }
 }
 
-/// Agent-grid cell size: the largest interaction cutoff any agent can have this tick.
-fn agent_cell(p: &Params, input: &Input<'_>) -> f64 {
-    let v_max = input
-        .agents
-        .iter()
-        .map(|a| a.velocity_mps[0].hypot(a.velocity_mps[1]))
-        .fold(0.0, f64::max);
-    p.neighbour_cutoff(v_max, v_max)
+/// Horizontal speed, m/s.
+fn speed_2d(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1]).sqrt()
 }
 
 /// Shill-grid cell size: the shill cutoff at the capped speed.
