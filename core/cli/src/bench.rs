@@ -40,6 +40,7 @@ struct Timed {
     wall_s: f64,
     drone_steps: f64,
     fitness: f64,
+    shills: usize,
 }
 
 fn time_run(args: &BenchArgs, overrides: &[Override]) -> Result<Timed> {
@@ -55,6 +56,7 @@ fn time_run(args: &BenchArgs, overrides: &[Override]) -> Result<Timed> {
         wall_s,
         drone_steps: world.steps_done() as f64 * scenario.number as f64,
         fitness: world.averages().fitness,
+        shills: world.shills().len(),
     })
 }
 
@@ -103,12 +105,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let t = time_run(&args, &ov)?;
         let ns = t.cpu_s / t.drone_steps * 1e9;
         let rel = ns / *first.get_or_insert(ns);
-        let shills = (8.0 * half / 0.1).round();
         println!(
-            "  {n:>6} {:>10.3} {ns:>12.1} {rel:>13.2}x {shills:>10}",
-            t.cpu_s
+            "  {n:>6} {:>10.3} {ns:>12.1} {rel:>13.2}x {:>10}",
+            t.cpu_s, t.shills
         );
-        rows.push(json!({"n": n, "cpu_s": t.cpu_s, "wall_s": t.wall_s, "ns_per_drone_step": ns, "relative": rel}));
+        rows.push(json!({"n": n, "shills": t.shills, "cpu_s": t.cpu_s, "wall_s": t.wall_s, "ns_per_drone_step": ns, "relative": rel}));
     }
     if let Some(path) = &args.json {
         let doc = json!({

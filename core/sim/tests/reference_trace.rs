@@ -114,3 +114,22 @@ fn first_200_steps_match_the_original_trace() {
     }
     eprintln!("worst relative state error over 200 steps: {worst:e}");
 }
+
+#[test]
+fn default_world_has_the_originals_1204_shills() {
+    assert_eq!(default_world().shills().len(), 1204);
+}
+
+#[test]
+fn overriding_the_ranges_with_their_own_values_changes_nothing() {
+    use coflyers_sim::scenario::Override;
+    let path = format!("{}/configs/vasarhelyi.toml", root());
+    let plain = load_file(path.as_ref(), &[]).unwrap();
+    let ov = [
+        Override::parse("map.x_range=[-15, 15]").unwrap(),
+        Override::parse("map.y_range=[-15, 15]").unwrap(),
+    ];
+    let same = load_file(path.as_ref(), &ov).unwrap();
+    assert_eq!(plain.map, same.map);
+    assert_eq!(plain.initial, same.initial);
+}
