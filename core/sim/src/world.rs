@@ -451,12 +451,19 @@ impl World {
         }
     }
 
-    /// Arena and faces for drawing.
+    /// Arena and obstacle faces for drawing (range walls are drawn from the arena bounds).
     pub fn scene(&self) -> Scene {
-        Scene {
-            arena: self.map.arena,
-            faces: self.map.faces.clone(),
-        }
+        let faces = self
+            .map
+            .obstacles
+            .iter()
+            .filter(|o| o.id != crate::map::WALL_ID)
+            .flat_map(|o| {
+                let start = o.first_face as usize;
+                self.map.faces[start..start + o.face_count as usize].iter().copied()
+            })
+            .collect();
+        Scene { arena: self.map.arena, faces }
     }
 }
 
