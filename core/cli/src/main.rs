@@ -1,10 +1,13 @@
 //! `coflyers`: simulate, benchmark and inspect swarm algorithms.
 
+mod batch;
 mod bench;
 mod cpu_time;
+mod evaluate;
 mod plugins;
 mod registry;
 mod sim;
+mod tune;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +25,10 @@ enum Command {
     Sim(sim::SimArgs),
     /// Time the default scenario and the cost growth with the number of drones.
     Bench(bench::BenchArgs),
+    /// Tune scenario parameters with CMA-ES (parallel, checkpointed, resumable).
+    Tune(tune::TuneArgs),
+    /// Sweep parameters over a grid or a list of points (parallel, shardable); `batch merge`.
+    Batch(batch::BatchArgs),
     /// List the built-in plugins, or describe a plugin library, with its parameters.
     Plugins(plugins::PluginsArgs),
 }
@@ -32,6 +39,8 @@ fn main() -> std::process::ExitCode {
         Command::Sim(a) => sim::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Plugins(a) => plugins::run(a),
+        Command::Tune(a) => tune::run(a),
+        Command::Batch(a) => batch::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

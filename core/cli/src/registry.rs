@@ -10,7 +10,11 @@ use coflyers_host::{LoadedLibrary, Plugin};
 
 /// Statically linked plugins (fast path for sim, tune and batch).
 pub fn builtin() -> Vec<&'static PluginVTable> {
-    vec![vasarhelyi::vtable()]
+    vec![
+        vasarhelyi::vtable(),
+        vicsek1995::vtable(),
+        couzin2002::vtable(),
+    ]
 }
 
 /// A plugin chosen for a run: a built-in vtable or a loaded library.

@@ -18,6 +18,10 @@ use crate::registry::Choice;
 pub struct SimArgs {
     /// Scenario file (TOML), e.g. configs/vasarhelyi.toml.
     pub scenario: PathBuf,
+    /// Apply an overlay file (a TOML table of dotted keys → values, e.g. a tuning run's
+    /// overlay.toml) before any --set (repeatable, applied in order).
+    #[arg(long = "overlay", value_name = "PATH")]
+    pub overlay: Vec<PathBuf>,
     /// Override a value by dotted name, e.g. `--set swarm.vasarhelyi.v_flock=0.3` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -33,6 +37,18 @@ pub struct SimArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// Reads `--overlay` files into overrides, in order.
+pub fn overlay_overrides(paths: &[PathBuf]) -> Result<Vec<Override>> {
+    let mut out = Vec::new();
+    for p in paths {
+        out.extend(
+            coflyers_lab::tune::overlay::read(p)
+                .with_context(|| format!("--overlay {}", p.display()))?,
+        );
+    }
+    Ok(out)
 }
 
 /// Parses `--set` and `--seed` into overrides.
@@ -73,7 +89,8 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
 
 /// Runs the `sim` subcommand.
 pub fn run(args: SimArgs) -> Result<()> {
-    let overrides = overrides(&args.set, args.seed)?;
+    let mut overrides = overlay_overrides(&args.overlay)?;
+    overrides.extend(self::overrides(&args.set, args.seed)?);
     let scenario = load_file(&args.scenario, &overrides)?;
     let plugin = Choice::resolve(&scenario.swarm_algorithm_type, args.plugin.as_deref())?;
     let mut world = build_world(&scenario, &plugin)?;

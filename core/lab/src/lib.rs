@@ -1,10 +1,12 @@
 //! Run outputs of coflyers-rs: CSV tables, a JSON summary, an MCAP recording for Foxglove
-//! Studio and PNG plots, written into one directory per run.
+//! Studio and PNG plots, written into one directory per run; parameter tuning ([`tune`]) and
+//! batch sweeps ([`batch`]).
 //!
 //! Every file is written to a temporary name in its directory and renamed when complete, so a
 //! crash never leaves a half-written output. [`write_run`] writes them all, each independently.
 
 pub mod atomic;
+pub mod batch;
 pub mod bounds;
 pub mod error;
 pub mod foxglove;
@@ -16,6 +18,7 @@ pub mod run;
 pub mod run_dir;
 pub mod summary;
 pub mod trajectory_csv;
+pub mod tune;
 pub mod utc;
 
 mod nan_null;

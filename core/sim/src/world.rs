@@ -7,7 +7,7 @@ use coflyers_abi::{
     AgentObservation, Capacity, ControlMode, ParamSpec, RandomSource, ShillAgent, UpperCommand,
 };
 
-use crate::evaluation::evaluation_0::Evaluation0;
+use crate::evaluation::metric::{MAX_WIDTH, Metric};
 use crate::map::{Map, MapError, generate_shills};
 use crate::motion::MotionSwarm;
 use crate::motion::params::MotionModelKind;
@@ -106,7 +106,7 @@ pub struct World {
     motion: MotionSwarm,
     map: Map,
     shills: Vec<ShillAgent>,
-    eval: Evaluation0,
+    eval: Metric,
     rng: SimRng,
     dt_s: f64,
     upper_s: f64,
@@ -124,7 +124,6 @@ pub struct World {
     trajectory: Trajectory,
     record_trajectory: bool,
     metrics: MetricSeries,
-    metric_rows: Vec<[f64; 5]>,
     faults: u64,
 }
 
@@ -139,15 +138,16 @@ impl World {
     ) -> Result<Self, WorldError> {
         let s = scenario.clone();
         let n = s.number;
-        if s.evaluation_metric_type != "evaluation_0" {
+        let Some(eval) = Metric::from_name(&s.evaluation_metric_type, &s.evaluation, n) else {
             return Err(WorldError::Invalid {
                 place: s.origin.describe("evaluation_metric_type"),
                 message: format!(
-                    "unknown metric `{}` (available: evaluation_0)",
-                    s.evaluation_metric_type
+                    "unknown metric `{}` (available: {})",
+                    s.evaluation_metric_type,
+                    Metric::KNOWN.join(", ")
                 ),
             });
-        }
+        };
         let (upper_s, bottom_s, rate_upper, rate_bottom) = s.effective_sample_times();
         let (rate_upper, rate_bottom) = (rate_upper as u64, rate_bottom as u64);
         let dt_s = s.sample_time_motion;
@@ -185,12 +185,12 @@ impl World {
         // Upper ticks of the whole run (t = 0 included), so recording never reallocates.
         let upper_capacity = (total_steps / rate_upper + 2) as usize;
         let metrics = MetricSeries {
-            names: Evaluation0::NAMES.iter().map(|s| s.to_string()).collect(),
+            names: eval.names().iter().map(|s| s.to_string()).collect(),
             times_s: Vec::with_capacity(upper_capacity),
-            values: Vec::with_capacity(upper_capacity * 5),
+            values: Vec::with_capacity(upper_capacity * eval.width()),
         };
         let mut world = Self {
-            eval: Evaluation0::new(&s.evaluation.evaluation_0, n),
+            eval,
             scenario: s,
             plugin_name: plugin_name.to_string(),
             plugin,
@@ -216,7 +216,6 @@ impl World {
             },
             record_trajectory: true,
             metrics,
-            metric_rows: Vec::with_capacity(upper_capacity),
             faults: 0,
         };
         // t = 0, count = 1 (before the original's loop).
@@ -241,7 +240,7 @@ impl World {
     }
 
     /// Swarm command from the noisy observation, then evaluation on the truth (draw order of the
-    /// original: the plugin's draws, then 2·N nudges).
+    /// original: the plugin's draws, then the metric's: 2·N nudges for evaluation_0).
     fn upper_tick(&mut self, time_s: f64) -> Result<(), WorldError> {
         let env = self.map.env_view(&self.shills);
         let random = RandomSource::lend(&mut self.rng);
@@ -271,15 +270,17 @@ impl World {
         if fault.is_some() {
             self.faults += 1;
         }
-        for nudge in self.nudges.iter_mut() {
-            *nudge = [self.rng.uniform(), self.rng.uniform()];
+        if self.eval.draws_per_agent() == 2 {
+            for nudge in self.nudges.iter_mut() {
+                *nudge = [self.rng.uniform(), self.rng.uniform()];
+            }
         }
-        let mut row = [0.0; 5];
+        let mut row = [0.0; MAX_WIDTH];
+        let row = &mut row[..self.eval.width()];
         self.eval
-            .evaluate(&self.truth, &self.map, &self.nudges, &mut row);
+            .evaluate(&self.truth, &self.map, &self.nudges, row);
         self.metrics.times_s.push(time_s);
-        self.metrics.values.extend_from_slice(&row);
-        self.metric_rows.push(row);
+        self.metrics.values.extend_from_slice(row);
         fault.map_or(Ok(()), Err)
     }
 
@@ -333,6 +334,7 @@ impl World {
                 .bottom_control(false, &self.commands, self.bottom_s);
         }
         self.motion.step(self.dt_s);
+        self.map.update_dynamic(t, self.dt_s);
         let arena = self.map.arena;
         if arena.periodic_axes != 0 {
             self.motion
@@ -436,14 +438,15 @@ impl World {
         &self.metrics
     }
 
-    /// Fitness and averaged metrics over every evaluated step (spec §3.2; unlike the original,
-    /// never over unfilled columns, bug #8).
+    /// Fitness and averaged metrics over every evaluated step (spec §3.2–3.4; unlike the
+    /// original, never over unfilled columns, bug #8).
     pub fn averages(&self) -> Averages {
-        let (fitness, means) =
-            Evaluation0::average(&self.metric_rows, &self.scenario.evaluation.evaluation_0);
+        let (fitness, means) = self.eval.average(&self.metrics.values);
         Averages {
             fitness,
-            means: Evaluation0::NAMES
+            means: self
+                .eval
+                .names()
                 .iter()
                 .zip(means)
                 .map(|(n, v)| (n.to_string(), v))
@@ -460,10 +463,15 @@ impl World {
             .filter(|o| o.id != crate::map::WALL_ID)
             .flat_map(|o| {
                 let start = o.first_face as usize;
-                self.map.faces[start..start + o.face_count as usize].iter().copied()
+                self.map.faces[start..start + o.face_count as usize]
+                    .iter()
+                    .copied()
             })
             .collect();
-        Scene { arena: self.map.arena, faces }
+        Scene {
+            arena: self.map.arena,
+            faces,
+        }
     }
 }
 

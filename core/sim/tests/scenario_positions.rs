@@ -78,8 +78,9 @@ fn uniform_draws_all_x_then_all_y_then_all_z() {
     let s = Scenario {
         number: 2,
         initial: InitialPositions::Uniform {
+            // z spans a range: an axis with min == max takes no draws (tests/uniform_start.rs).
             min_m: [-10.0, 0.0, 1.0],
-            max_m: [10.0, 4.0, 1.0],
+            max_m: [10.0, 4.0, 3.0],
         },
         ..default_scenario()
     };
@@ -96,11 +97,11 @@ fn uniform_draws_all_x_then_all_y_then_all_z() {
     let m = |u: f64, a: f64, b: f64| u * (b - a) + a;
     assert_eq!(
         p[0],
-        [m(0.1, -10.0, 10.0), m(0.3, 0.0, 4.0), m(0.5, 1.0, 1.0)]
+        [m(0.1, -10.0, 10.0), m(0.3, 0.0, 4.0), m(0.5, 1.0, 3.0)]
     );
     assert_eq!(
         p[1],
-        [m(0.2, -10.0, 10.0), m(0.4, 0.0, 4.0), m(0.6, 1.0, 1.0)]
+        [m(0.2, -10.0, 10.0), m(0.4, 0.0, 4.0), m(0.6, 1.0, 3.0)]
     );
 }
 

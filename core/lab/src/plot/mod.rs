@@ -1,7 +1,7 @@
 //! PNG plots of a run, drawn with plotters into memory and encoded with `png`.
 
 mod altitude;
-mod common;
+pub(crate) mod common;
 mod metrics_plot;
 mod top_view;
 

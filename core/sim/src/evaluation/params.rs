@@ -23,3 +23,22 @@ impl Default for Evaluation0Params {
         }
     }
 }
+
+/// `evaluation.vicsek1995_eva` (the Vicsek order parameter).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Vicsek1995EvaParams {
+    /// Speed the order parameter is normalised by, m/s (the algorithm's v_flock).
+    pub v_flock: f64,
+}
+
+impl Default for Vicsek1995EvaParams {
+    fn default() -> Self {
+        Self { v_flock: 0.1 }
+    }
+}
+
+/// `evaluation.couzin2002_eva` (no parameters).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Couzin2002EvaParams {}

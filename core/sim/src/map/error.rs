@@ -1,6 +1,12 @@
-//! Errors of map construction and shill generation; each names the offending field.
+//! Errors of map construction and shill generation; each names the offending field (and an
+//! STL error its file).
+
+use std::path::PathBuf;
 
 use thiserror::Error;
+
+use super::stl::StlError;
+use crate::scenario::ModelParamsError;
 
 /// An invalid `map` parameter.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -20,4 +26,19 @@ pub enum MapError {
     /// A shill dimension other than 2 or 3.
     #[error("map.shill.dim: {0} must be 2 or 3")]
     ShillDim(u32),
+    /// A model's STL file cannot be read.
+    #[error("map.model[{index}]: {source}")]
+    Stl {
+        index: usize,
+        #[source]
+        source: StlError,
+    },
+    /// A model's fields do not describe a set of instances.
+    #[error("map.model[{index}] ({}): {source}", stl.display())]
+    Model {
+        index: usize,
+        stl: PathBuf,
+        #[source]
+        source: ModelParamsError,
+    },
 }

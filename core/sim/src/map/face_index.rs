@@ -65,6 +65,33 @@ impl FaceIndex {
         index
     }
 
+    /// Updates the boxes after faces `changed` moved, keeping the tree's structure; no
+    /// allocation. Every node box is recomputed, children before parents (a node's children
+    /// always come after it in `nodes`).
+    pub fn refit(&mut self, faces: &[Face], changed: std::ops::Range<usize>) {
+        for k in changed {
+            let f = &faces[k];
+            self.boxes[k] = Aabb::of_triangle(f.a_m, f.b_m, f.c_m);
+        }
+        for i in (0..self.nodes.len()).rev() {
+            let bb = match self.nodes[i].kind {
+                Kind::Faces { start, count } => {
+                    let s = start as usize;
+                    self.order[s..s + count as usize]
+                        .iter()
+                        .fold(Aabb::EMPTY, |acc, &k| acc.union(self.boxes[k as usize]))
+                }
+                Kind::Children { start, count } => {
+                    let s = start as usize;
+                    self.children[s..s + count as usize]
+                        .iter()
+                        .fold(Aabb::EMPTY, |acc, &c| acc.union(self.nodes[c as usize].bb))
+                }
+            };
+            self.nodes[i].bb = bb;
+        }
+    }
+
     /// Whether some face is at exact distance `< r_m` from `p`.
     pub fn any_within(&self, faces: &[Face], p: V3, r_m: f64) -> bool {
         let limit = (r_m * SLACK) * (r_m * SLACK);

@@ -1,23 +1,38 @@
-//! The map: range walls (floor and ceiling included) as triangle faces, the queries the
-//! evaluation uses (face distance, collision, out of map) and the shill agents on the walls.
+//! The map: placed STL models and the range walls (floor and ceiling included) as triangle
+//! faces, the queries the evaluation uses (face distance, collision, out of map), the shill
+//! agents, and the dynamic obstacles.
 
 mod cube;
+mod dynamic;
 mod error;
 mod face_index;
 pub mod geometry;
+mod inside;
+mod model;
 mod shill;
+pub mod stl;
 mod walls;
+
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::PathBuf;
 
 use coflyers_abi::env::{ArenaView, EnvironmentView, Face, ObstacleView, ShillAgent, TerrainView};
 
 use crate::math::V3;
 use crate::scenario::{MapParams, ShillParams};
+use dynamic::{DynamicModel, Hook};
 use face_index::FaceIndex;
+use model::{place, pose_of};
+use stl::{Triangle, read_stl};
 use walls::{Wall, range_walls};
 
 pub use cube::UNIT_CUBE;
+pub use dynamic::MOVING_ID;
 pub use error::MapError;
+pub use model::vertex_mean;
 pub use shill::generate_shills;
+pub use stl::StlError;
 pub use walls::WALL_ID;
 
 /// Tolerance of the original's inner-wall-face test: summed |coordinate − bound| over 3 vertices, m.
@@ -31,21 +46,32 @@ const INNER_FACE_TOL_M: f64 = 1e-8;
 pub struct Map {
     /// The flight volume; axes without a range are (−∞, +∞).
     pub arena: ArenaView,
-    /// All faces: model faces (none yet), then the range walls', 12 per wall in `cube.stl` order.
+    /// All faces: the models' (model order, then STL triangle order), then the range walls',
+    /// 12 per wall in `cube.stl` order.
     pub faces: Vec<Face>,
-    /// One entry per placed model; the range walls (id −2) come last.
+    /// One entry per placed model instance; the range walls (id −2) come last.
     pub obstacles: Vec<ObstacleView>,
     active: bool,
     walls: Vec<Wall>,
+    dynamic: Vec<DynamicModel>,
+    /// The faces of all dynamic models (a hull of their ranges).
+    dynamic_faces: Range<usize>,
+    hook: Hook,
     box_min_m: V3,
     box_max_m: V3,
     index: FaceIndex,
 }
 
 impl Map {
-    /// Builds the map of `p`: range walls in the order x_min, x_max, y_min, y_max, z_min, z_max
-    /// (§5.4). With `p.activate = false` the map is empty, but `arena` still carries the ranges
-    /// and the periodic axes, since the original wraps positions whether or not a map exists.
+    /// Builds the map of `p` (§5.4): the models' instances in order, then the range walls in
+    /// the order x_min, x_max, y_min, y_max, z_min, z_max. With `p.activate = false` the map is
+    /// empty (no models either), but `arena` still carries the ranges and the periodic axes,
+    /// since the original wraps positions whether or not a map exists.
+    ///
+    /// Each STL vertex v of an instance goes to `R·((v − c)∘s) + c + p` with c the vertex mean
+    /// of the file, R = Ry(t2)·Rx(t1)·Rz(t3) of `rotation_deg`, s = `scale`, p = `position_m`;
+    /// normals are `normalise((A − B) × (C − B))` flipped to point out of the solid. STL paths
+    /// are used as given (the scenario loader has made relative ones absolute).
     pub fn from_params(p: &MapParams) -> Result<Map, MapError> {
         let ranges = [p.x_range, p.y_range, p.z_range];
         for (axis, range) in ['x', 'y', 'z'].into_iter().zip(ranges) {
@@ -76,18 +102,88 @@ impl Map {
         if !p.activate {
             return Ok(map);
         }
-        let built = range_walls(ranges, 0, 0);
+        map.add_models(p)?;
+        let models = map.obstacles.len();
+        let built = range_walls(ranges, map.faces.len(), models);
         for w in &built.walls {
-            let centre = built.obstacles[w.obstacle].position_m[w.axis];
+            let centre = built.obstacles[w.obstacle - models].position_m[w.axis];
             map.box_min_m[w.axis] = map.box_min_m[w.axis].min(centre);
             map.box_max_m[w.axis] = map.box_max_m[w.axis].max(centre);
         }
         map.active = true;
-        map.faces = built.faces;
-        map.obstacles = built.obstacles;
+        map.faces.extend(built.faces);
+        map.obstacles.extend(built.obstacles);
         map.walls = built.walls;
         map.rebuild_index();
         Ok(map)
+    }
+
+    /// Places every instance of every model of `p`, each STL read once.
+    fn add_models(&mut self, p: &MapParams) -> Result<(), MapError> {
+        let mut meshes: HashMap<PathBuf, (Vec<Triangle>, V3)> = HashMap::new();
+        for (index, m) in p.model.iter().enumerate() {
+            let instances = m.instances().map_err(|source| MapError::Model {
+                index,
+                stl: m.stl.clone(),
+                source,
+            })?;
+            if !meshes.contains_key(&m.stl) {
+                let tris = read_stl(&m.stl).map_err(|source| MapError::Stl { index, source })?;
+                let centre = vertex_mean(&tris);
+                meshes.insert(m.stl.clone(), (tris, centre));
+            }
+            let (tris, centre) = &meshes[&m.stl];
+            for inst in instances {
+                let pose = pose_of(&inst, *centre);
+                let faces = place(tris, &pose);
+                let first = self.faces.len();
+                if !inst.is_static {
+                    self.dynamic.push(DynamicModel {
+                        obstacle: self.obstacles.len(),
+                        id: inst.id,
+                        pose0: pose,
+                        pose,
+                        base: faces.clone(),
+                    });
+                    let end = first + faces.len();
+                    self.dynamic_faces = if self.dynamic_faces.is_empty() {
+                        first..end
+                    } else {
+                        self.dynamic_faces.start.min(first)..end
+                    };
+                }
+                self.obstacles.push(pose.view(inst.id, first, faces.len()));
+                self.faces.extend(faces);
+            }
+        }
+        Ok(())
+    }
+
+    /// Moves the dynamic models (§5.6) by the shipped hook, after a motion step: `time_s` is
+    /// the simulation time after the step, `dt_s` the motion step, s. Only id 1 moves: along x
+    /// at ±0.1 m/s, turning back beyond ±1.5 m, spinning 5°/s about x. Faces, normals, the
+    /// [`ObstacleView`] and the face index follow; no allocation.
+    ///
+    /// Divergences (bugs #10, #11, #26): the rotation change is applied as R_new·R_old⁻¹ about
+    /// the model's pivot (vertex mean + position), scale changes are applied, and the hook's
+    /// velocity starts at +0.1 m/s in every run; see `DynamicModel::write` and `Hook::advance`.
+    /// Shill agents are not regenerated (as in the original).
+    pub fn update_dynamic(&mut self, time_s: f64, dt_s: f64) {
+        if self.dynamic.is_empty() {
+            return;
+        }
+        for d in &mut self.dynamic {
+            let before = d.pose;
+            self.hook.advance(d.id, &mut d.pose, time_s, dt_s);
+            if d.pose == before {
+                continue;
+            }
+            let view = &mut self.obstacles[d.obstacle];
+            let first = view.first_face as usize;
+            let count = view.face_count as usize;
+            d.write(&mut self.faces[first..first + count], view);
+        }
+        self.index.refit(&self.faces, self.dynamic_faces.clone());
     }
 
     /// No map at all (the original's `map.activate = 0`).
@@ -103,6 +199,9 @@ impl Map {
             obstacles: Vec::new(),
             active: false,
             walls: Vec::new(),
+            dynamic: Vec::new(),
+            dynamic_faces: 0..0,
+            hook: Hook::default(),
             box_min_m: [f64::INFINITY; 3],
             box_max_m: [f64::NEG_INFINITY; 3],
             index: FaceIndex::default(),

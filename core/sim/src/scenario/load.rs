@@ -6,7 +6,7 @@ use std::path::Path;
 use super::Scenario;
 use super::error::ConfigError;
 use super::places::Places;
-use super::{deserialize, overrides, ranges, resolve, spans, validate};
+use super::{deserialize, models, overrides, ranges, resolve, spans, validate};
 
 pub use super::overrides::Override;
 
@@ -25,7 +25,8 @@ pub fn load_file(path: &Path, overrides: &[Override]) -> Result<Scenario, Config
 /// Order, as in the original: overrides replace values before expressions are resolved, so a
 /// derived value such as `v_max = "=1.2 * swarm.vasarhelyi.v_flock"` follows an overridden
 /// `v_flock`. An override must name a key of the file, a setting of the schema, or a plugin
-/// parameter `swarm.<algorithm>.<name>`.
+/// parameter `swarm.<algorithm>.<name>`. Relative `map.model[].stl` paths are resolved
+/// against the directory of `file_label` (left as they are without one).
 pub fn load_str(
     text: &str,
     file_label: Option<&Path>,
@@ -40,6 +41,8 @@ pub fn load_str(
     let mut scenario = deserialize::scenario(table.clone(), &places)?;
     ranges::apply_empty(&mut scenario, empty_ranges);
     validate::check(&scenario, &table, &places)?;
+    models::check(&scenario, &places)?;
+    models::resolve_paths(&mut scenario, file_label);
     scenario.origin = places.source_map();
     Ok(scenario)
 }

@@ -9,6 +9,7 @@ mod deserialize;
 mod error;
 mod expr;
 mod load;
+mod models;
 mod overrides;
 mod places;
 mod positions;
@@ -28,9 +29,10 @@ use serde::{Deserialize, Serialize};
 pub use error::{ConfigError, Place};
 pub use expr::{Expr, ExprError, ExprValue, Lookup, Reference};
 pub use load::{Override, load_file, load_str};
+pub use models::{ModelInstance, ModelParams, ModelParamsError, PerInstance};
 pub use sample_times::steps_per_period;
 
-use crate::evaluation::params::Evaluation0Params;
+use crate::evaluation::params::{Couzin2002EvaParams, Evaluation0Params, Vicsek1995EvaParams};
 use crate::motion::params::{MotionModelKind, MotionParams};
 
 /// Which random stream drives the run.
@@ -57,7 +59,9 @@ pub enum InitialPositions {
     /// Per-axis expressions in `k` (0-based agent index) and `number`, evaluated left to right
     /// as MATLAB does, so imported scenarios reproduce the original's start bit for bit.
     Formula { x: String, y: String, z: String },
-    /// Uniform in a box, drawn from the scenario stream: all x, then all y, then all z.
+    /// Uniform in a box, drawn from the scenario stream: all x, then all y, then all z
+    /// (MATLAB's `rand(1,N)*(max-min)+min` per row). An axis with `min == max` is set to `min`
+    /// without drawing, as the original's `zeros(1,N)+z` rows.
     Uniform { min_m: [f64; 3], max_m: [f64; 3] },
     /// One position per agent.
     Explicit { positions_m: Vec<[f64; 3]> },
@@ -96,7 +100,7 @@ impl Default for ShillParams {
     }
 }
 
-/// `map`: arena range walls (floor and ceiling included) and shill agents.
+/// `map`: arena range walls (floor and ceiling included), placed STL models and shill agents.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MapParams {
@@ -109,6 +113,9 @@ pub struct MapParams {
     pub y_range: Option<[f64; 2]>,
     pub z_range: Option<[f64; 2]>,
     pub shill: ShillParams,
+    /// Placed STL models (`[[map.model]]`), in map order before the range walls.
+    #[serde(default)]
+    pub model: Vec<ModelParams>,
 }
 
 impl Default for MapParams {
@@ -120,6 +127,7 @@ impl Default for MapParams {
             y_range: Some([-15.0, 15.0]),
             z_range: Some([0.0, 2.0]),
             shill: ShillParams::default(),
+            model: Vec::new(),
         }
     }
 }
@@ -129,6 +137,10 @@ impl Default for MapParams {
 #[serde(deny_unknown_fields, default)]
 pub struct EvaluationParams {
     pub evaluation_0: Evaluation0Params,
+    /// `evaluation.vicsek1995_eva`.
+    pub vicsek1995_eva: Vicsek1995EvaParams,
+    /// `evaluation.couzin2002_eva`.
+    pub couzin2002_eva: Couzin2002EvaParams,
 }
 
 /// Switches that reproduce a bug of the original where a reference comparison needs it.

@@ -10,7 +10,7 @@ impl Scenario {
     ///
     /// `uniform` yields U(0, 1) draws; it is called only for [`InitialPositions::Uniform`]:
     /// `number` draws for x, then `number` for y, then for z, each mapped as MATLAB's
-    /// `rand(1,N)*(b-a)+a`. Formulas are evaluated per agent with `k` (0-based) and `number`,
+    /// `rand(1,N)*(b-a)+a`; an axis with `a == b` takes no draws. Formulas are evaluated per agent with `k` (0-based) and `number`,
     /// plus references to the scenario's values (e.g. `map.x_range[0]`).
     pub fn initial_positions(
         &self,
@@ -72,6 +72,14 @@ impl Scenario {
                 let mut out = vec![[0.0; 3]; n];
                 for axis in 0..3 {
                     let (a, b) = (min_m[axis], max_m[axis]);
+                    if a == b {
+                        // A fixed coordinate (e.g. z = 1): no draws, so the stream stays
+                        // aligned with the original's `zeros(1,N)+1` row.
+                        for p in out.iter_mut() {
+                            p[axis] = a;
+                        }
+                        continue;
+                    }
                     for p in out.iter_mut() {
                         p[axis] = uniform() * (b - a) + a;
                     }

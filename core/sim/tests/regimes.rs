@@ -1,0 +1,80 @@
+//! (b) Every shipped Vicsek and Couzin scenario, flown shortened from its own seed, lands in the
+//! regime its name promises (means over the settled part of the flight).
+
+mod flights;
+
+use coflyers_sim::scenario::Override;
+
+/// Couzin flights: 150 s, judged over t ≥ 100 s.
+const COUZIN_S: f64 = 150.0;
+const COUZIN_SETTLED_S: f64 = 100.0;
+
+fn couzin(config: &str, compat: f64) -> (f64, f64) {
+    let overrides = [
+        Override::new("time_max", COUZIN_S),
+        Override::new("swarm.couzin2002.compat_original", compat),
+    ];
+    let mut world = flights::world(config, &overrides, flights::couzin());
+    let m = flights::settled_means(&mut world, COUZIN_SETTLED_S);
+    eprintln!(
+        "{config} (compat {compat}): p_group {:.3}, m_group {:.3}",
+        m[0], m[1]
+    );
+    (m[0], m[1])
+}
+
+#[test]
+fn couzin_swarm_is_unpolarised() {
+    let (p, _) = couzin("couzin2002_swarm", 0.0);
+    assert!(p < 0.3, "p_group {p}");
+    // The original's rules give a true swarm: neither aligned nor milling.
+    let (p, m) = couzin("couzin2002_swarm", 1.0);
+    assert!(p < 0.3 && m < 0.3, "compat: p_group {p}, m_group {m}");
+}
+
+#[test]
+fn couzin_torus_mills() {
+    let (p, m) = couzin("couzin2002_torus", 0.0);
+    assert!(p < 0.3, "p_group {p}");
+    assert!(m > 0.85, "m_group {m}");
+}
+
+#[test]
+fn couzin_parallel_groups_are_polarised() {
+    let (p_dynamic, m_dynamic) = couzin("couzin2002_dynamic_parallel", 0.0);
+    let (p_highly, m_highly) = couzin("couzin2002_dynamic_highly_parallel", 0.0);
+    assert!(p_dynamic > 0.8, "dynamic parallel: p_group {p_dynamic}");
+    assert!(p_highly > 0.95, "highly parallel: p_group {p_highly}");
+    assert!(p_highly > p_dynamic);
+    assert!(
+        m_dynamic < 0.3 && m_highly < 0.3,
+        "m_group {m_dynamic}, {m_highly}"
+    );
+}
+
+/// Vicsek flights: 200 s, judged over t ≥ 100 s (φ_v).
+fn vicsek(config: &str) -> f64 {
+    let overrides = [Override::new("time_max", 200.0)];
+    let mut world = flights::world(config, &overrides, flights::vicsek());
+    let phi = flights::settled_means(&mut world, 100.0)[0];
+    eprintln!("{config}: phi_v {phi:.3}");
+    phi
+}
+
+#[test]
+fn vicsek_order_falls_with_noise() {
+    let low_noise = vicsek("vicsek95_h_d_l_n");
+    let high_noise = vicsek("vicsek95_h_d_h_n");
+    let low_density = vicsek("vicsek95_l_d_l_n");
+    // Measured: 1.000, 0.920, 0.834. The point-mass-with-rotation turn limit (0.07 rad per
+    // step) filters the heading noise, so even eta = 2 rad leaves a fairly ordered flock.
+    assert!(low_noise > 0.95, "h_d_l_n: {low_noise}");
+    assert!(
+        high_noise < low_noise - 0.05,
+        "h_d_h_n {high_noise} vs h_d_l_n {low_noise}"
+    );
+    assert!(
+        low_density < low_noise - 0.05,
+        "l_d_l_n {low_density} vs h_d_l_n {low_noise}"
+    );
+}

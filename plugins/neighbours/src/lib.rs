@@ -1,0 +1,19 @@
+//! Neighbour selection shared by the swarm plugins (spec §2.8), on 2-D (x, y) or 3-D positions,
+//! optionally with minimum-image offsets in a periodic box.
+//!
+//! Every selector writes agent indices into a caller-provided buffer and returns how many it
+//! wrote, so plugins call them from `step` without allocating:
+//! * [`metric`]: indices at distance `d < r` (strict), ascending;
+//! * [`topological`]: the `k` nearest, by (distance, index), i.e. ties go to the lower index;
+//! * [`field_of_view`]: keeps the indices whose direction lies within a half-angle of a heading,
+//!   `arccos(clamp(r̂·v̂, −1, 1)) < alpha`.
+
+mod fov;
+mod position;
+mod select;
+mod space;
+
+pub use fov::{field_of_view, in_field_of_view};
+pub use position::Position;
+pub use select::{metric, topological};
+pub use space::Space;

@@ -1,0 +1,82 @@
+//! Metric-range and k-topological selection.
+
+use crate::position::Position;
+use crate::space::Space;
+
+/// Writes into `out` the indices `j` (ascending) of `points` with
+/// `space.distance(centre, points[j]) < r_m` (strict), skipping `skip` (e.g. the agent itself;
+/// `None` keeps a point at the centre). Returns how many were written.
+///
+/// # Panics
+/// If a match does not fit in `out` (size `out` like `points` to be safe).
+pub fn metric<P: Position>(
+    points: &[P],
+    centre: [f64; 3],
+    space: &Space,
+    r_m: f64,
+    skip: Option<usize>,
+    out: &mut [u32],
+) -> usize {
+    let mut n = 0;
+    for (j, p) in points.iter().enumerate() {
+        if Some(j) == skip {
+            continue;
+        }
+        if space.distance(centre, p.position_m()) < r_m {
+            out[n] = j as u32;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Writes into `out` the indices of the `k` points nearest to `centre` (MATLAB `mink`), ordered
+/// by (distance, index), so equal distances go to the lower index; `skip` is left out and NaN
+/// distances never count. `distances_m` is scratch receiving the matching distances. Returns
+/// `min(k, candidates)`.
+///
+/// Cost O(N·k): meant for the small k of topological interaction rules.
+///
+/// # Panics
+/// If `out` or `distances_m` is shorter than the number of indices returned.
+pub fn topological<P: Position>(
+    points: &[P],
+    centre: [f64; 3],
+    space: &Space,
+    k: usize,
+    skip: Option<usize>,
+    distances_m: &mut [f64],
+    out: &mut [u32],
+) -> usize {
+    let mut m = 0;
+    if k == 0 {
+        return 0;
+    }
+    for (j, p) in points.iter().enumerate() {
+        if Some(j) == skip {
+            continue;
+        }
+        let d = space.distance(centre, p.position_m());
+        if d.is_nan() || (m == k && d >= distances_m[m - 1]) {
+            continue;
+        }
+        // First slot with a strictly larger distance: earlier (lower) indices stay first.
+        let mut at = m;
+        while at > 0 && distances_m[at - 1] > d {
+            at -= 1;
+        }
+        let end = if m < k { m } else { m - 1 };
+        let mut s = end;
+        while s > at {
+            distances_m[s] = distances_m[s - 1];
+            out[s] = out[s - 1];
+            s -= 1;
+        }
+        distances_m[at] = d;
+        out[at] = j as u32;
+        if m < k {
+            m += 1;
+        }
+    }
+    m
+}
