@@ -12,7 +12,8 @@ use crate::cpu_time::thread_cpu_s;
 use crate::registry::Choice;
 use crate::sim::build_world;
 
-/// The original under GNU Octave: 929.07 CPU s for the default scenario (reference metadata).
+/// The original under GNU Octave: 929.07 CPU s for the default scenario (reference metadata);
+/// the speed-up is reported for `configs/vasarhelyi.toml` only.
 const ORIGINAL_CPU_S: f64 = 929.07;
 
 /// Arguments of `coflyers bench`.
@@ -30,6 +31,9 @@ pub struct BenchArgs {
     /// Simulated seconds of the default-scenario run (default: the scenario's time_max).
     #[arg(long)]
     pub time_max: Option<f64>,
+    /// Time only the scenario, without the scaling runs.
+    #[arg(long)]
+    pub no_scaling: bool,
     /// Also write the numbers as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -72,7 +76,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     let full = time_run(&args, &base)?;
     let ratio = ORIGINAL_CPU_S * (full.drone_steps / 10_265_600.0) / full.cpu_s;
-    println!("default scenario ({}):", args.scenario.display());
+    println!("scenario {}:", args.scenario.display());
     println!(
         "  {:.0} drone-steps in {:.3} CPU s ({:.3} s wall): {:.3e} drone-steps per CPU s, F = {:.5}",
         full.drone_steps,
@@ -81,9 +85,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         full.drone_steps / full.cpu_s,
         full.fitness
     );
-    println!(
-        "  original under Octave: {ORIGINAL_CPU_S} CPU s for 10 265 600 drone-steps -> {ratio:.0}x faster"
-    );
+    if args.scenario.ends_with("vasarhelyi.toml") {
+        println!(
+            "  original under Octave: {ORIGINAL_CPU_S} CPU s for 10 265 600 drone-steps (same rate) -> {ratio:.0}x faster"
+        );
+    }
     let mut rows = Vec::new();
     println!(
         "scaling ({} s simulated each, arena side 30 m * sqrt(N/64)):",
@@ -94,7 +100,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "N", "CPU s", "ns/drone-step", "vs N=first", "shills"
     );
     let mut first = None;
-    for &n in &args.sizes {
+    let sizes: &[usize] = if args.no_scaling { &[] } else { &args.sizes };
+    for &n in sizes {
         let half = 15.0 * (n as f64 / 64.0).sqrt();
         let ov = vec![
             set(format!("number={n}"))?,

@@ -127,7 +127,7 @@ fn shards_merge_into_the_unsharded_csv_and_bad_sets_are_refused() {
         e.contains("runs present more than once: 0 (") && e.contains("20 ("),
         "{e}"
     );
-    let e = merge(&out, &[whole.clone()], Some(20))
+    let e = merge(&out, std::slice::from_ref(&whole), Some(20))
         .unwrap_err()
         .to_string();
     assert!(

@@ -200,3 +200,45 @@ fn the_shipped_tune_file_has_the_originals_eleven_parameters() {
     assert_eq!(c.population, 11);
     assert!(c.scenario.ends_with("configs/vasarhelyi.toml"));
 }
+
+#[test]
+fn overlays_round_trip_and_accept_nested_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("overlay.toml");
+    let values = vec![
+        ("swarm.vasarhelyi.p_rep".to_string(), 0.123456789012345),
+        ("noise.velocity_noise".to_string(), 1e-7),
+    ];
+    coflyers_lab::tune::overlay::write(&p, &["a comment".into()], &values).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(
+        text.starts_with("# a comment\n\"swarm.vasarhelyi.p_rep\" = 0.123456789012345\n"),
+        "{text}"
+    );
+    let back = coflyers_lab::tune::overlay::read(&p).unwrap();
+    let mut pairs: Vec<(String, f64)> = back
+        .iter()
+        .map(|o| (o.key.clone(), o.value.as_float().unwrap()))
+        .collect();
+    let mut sorted = values.clone();
+    sorted.sort_by(|a, b| a.0.cmp(&b.0));
+    pairs.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_eq!(pairs, sorted);
+    std::fs::write(
+        &p,
+        "[swarm.vasarhelyi]\nr_rep_0 = 1.5\n[map]\nx_range = [-10, 10]\n",
+    )
+    .unwrap();
+    let mut keys: Vec<String> = coflyers_lab::tune::overlay::read(&p)
+        .unwrap()
+        .into_iter()
+        .map(|o| o.key)
+        .collect();
+    keys.sort();
+    assert_eq!(keys, ["map.x_range", "swarm.vasarhelyi.r_rep_0"]);
+    std::fs::write(&p, "a = \n").unwrap();
+    let e = coflyers_lab::tune::overlay::read(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("overlay.toml:1:"), "{e}");
+}

@@ -1,10 +1,10 @@
 //! The desired direction of one agent from its zones (spec §2.3 steps 1–5).
 
 use coflyers_abi::AgentObservation;
-use coflyers_neighbours::{Space, in_field_of_view};
+use coflyers_neighbours::{FieldOfView, Space};
 
 use crate::params::Params;
-use crate::vec3::{V3, add, norm, scale, unit_or_zero};
+use crate::vec3::{V3, add, dot, norm, scale, unit_or_zero};
 
 /// Desired direction of agent `i` before noise. `headings[j]` = V̂_j = v_j/(|v_j| + 1e-8).
 ///
@@ -25,13 +25,21 @@ pub(crate) fn direction(
     let h_i = headings[i];
     let (mut d_r, mut d_o, mut d_a) = ([0.0; 3], [0.0; 3], [0.0; 3]);
     let (mut n_r, mut n_o, mut n_a) = (0u32, 0u32, 0u32);
+    let fov = FieldOfView::new(p.alpha);
+    let h_norm = norm(h_i);
+    // Squared-distance prefilter with a margin; the exact test `d < r_a` follows.
+    let far_sq = p.r_a * p.r_a * (1.0 + 1e-12);
     for (j, a) in agents.iter().enumerate() {
         if j == i {
             continue;
         }
         let r = space.offset(c_i, a.position_m);
-        let d = norm(r);
-        if d >= p.r_a || !in_field_of_view(r, h_i, p.alpha) {
+        let d2 = dot(r, r);
+        if d2 > far_sq {
+            continue;
+        }
+        let d = d2.sqrt();
+        if d >= p.r_a || !fov.contains_cos(dot(r, h_i) / (d * h_norm)) {
             continue;
         }
         if d < p.r_r {

@@ -1,5 +1,6 @@
 //! Metric-range and k-topological selection.
 
+use crate::grid::Grid2;
 use crate::position::Position;
 use crate::space::Space;
 
@@ -24,6 +25,51 @@ pub fn metric<P: Position>(
         }
         if space.distance(centre, p.position_m()) < r_m {
             out[n] = j as u32;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Puts grid candidates in ascending index order (the order an all-pairs loop sums in). When the
+/// window holds a large share of all `n` points, every index is listed instead of sorting; the
+/// exact per-candidate tests then skip the far ones.
+pub fn in_index_order(candidates: &mut Vec<u32>, n: usize) {
+    if candidates.len() * 4 > n {
+        candidates.clear();
+        candidates.extend(0..n as u32);
+    } else {
+        candidates.sort_unstable();
+    }
+}
+
+/// [`metric`] on a non-periodic horizontal space through `grid` (built over the same points'
+/// x, y): identical output, but only the cells within `r_m` are visited. `candidates` is
+/// scratch with capacity for every point. Periodic spaces fall back to [`metric`].
+#[allow(clippy::too_many_arguments)]
+pub fn metric_in_grid<P: Position>(
+    grid: &Grid2,
+    points: &[P],
+    centre: [f64; 3],
+    space: &Space,
+    r_m: f64,
+    skip: Option<usize>,
+    candidates: &mut Vec<u32>,
+    out: &mut [u32],
+) -> usize {
+    if space.is_periodic() || space.dims() != 2 {
+        return metric(points, centre, space, r_m, skip, out);
+    }
+    candidates.clear();
+    grid.query([centre[0], centre[1]], r_m, candidates);
+    in_index_order(candidates, points.len());
+    let mut n = 0;
+    for &j in candidates.iter() {
+        if Some(j as usize) == skip {
+            continue;
+        }
+        if space.distance(centre, points[j as usize].position_m()) < r_m {
+            out[n] = j;
             n += 1;
         }
     }

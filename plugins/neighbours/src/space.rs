@@ -45,6 +45,11 @@ impl Space {
         Space { period_m, ..self }
     }
 
+    /// True if some axis wraps.
+    pub fn is_periodic(&self) -> bool {
+        self.period_m.iter().any(|&p| p > 0.0)
+    }
+
     /// Number of dimensions measured (2 or 3).
     pub fn dims(&self) -> usize {
         self.dims

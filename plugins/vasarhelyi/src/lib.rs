@@ -8,7 +8,6 @@
 //! all-pairs definition.
 
 mod braking;
-mod grid;
 mod params;
 mod terms;
 
@@ -20,7 +19,7 @@ use coflyers_abi::{
 pub use braking::{braking_distance, braking_speed};
 pub use params::{PARAMS, Params};
 
-use grid::Grid2;
+use coflyers_neighbours::Grid2;
 
 /// Plugin instance: parameters plus buffers sized at create.
 pub struct Vasarhelyi {

@@ -3,8 +3,8 @@
 use coflyers_abi::{Input, RandomSource};
 
 use crate::braking::braking_speed;
-use crate::grid::Grid2;
 use crate::params::Params;
+use coflyers_neighbours::{Grid2, in_index_order};
 
 /// Half-width of the terrain window searched for terrain shills, m (the original's 5 m).
 const TERRAIN_WINDOW_M: f64 = 5.0;
@@ -12,18 +12,6 @@ const TERRAIN_WINDOW_M: f64 = 5.0;
 #[inline]
 fn norm2(v: [f64; 2]) -> f64 {
     (v[0] * v[0] + v[1] * v[1]).sqrt()
-}
-
-/// Puts grid candidates in ascending index order (the all-pairs summation order). When the
-/// window holds a large share of all `n` points, every index is visited instead of sorting;
-/// the exact per-term tests then skip the far ones.
-fn in_index_order(candidates: &mut Vec<u32>, n: usize) {
-    if candidates.len() * 4 > n {
-        candidates.clear();
-        candidates.extend(0..n as u32);
-    } else {
-        candidates.sort_unstable();
-    }
 }
 
 /// Desired horizontal velocity of agent `i`.

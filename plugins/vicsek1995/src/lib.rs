@@ -14,7 +14,7 @@ use coflyers_abi::{
     Capacity, ControlMode, Input, ParamSpec, RandomSource, StepError, SwarmAlgorithm, UpperCommand,
     export_plugin,
 };
-use coflyers_neighbours::{Space, metric};
+use coflyers_neighbours::{Grid2, Space, metric_in_grid};
 
 pub use params::{PARAMS, Params};
 
@@ -25,6 +25,9 @@ pub const HEIGHT_M: f64 = 1.0;
 pub struct Vicsek1995 {
     params: Params,
     neighbours: Vec<u32>,
+    /// Agents bucketed by cells of r_com, so selection is not all-pairs.
+    grid: Grid2,
+    candidates: Vec<u32>,
 }
 
 impl SwarmAlgorithm for Vicsek1995 {
@@ -38,6 +41,8 @@ impl SwarmAlgorithm for Vicsek1995 {
         Ok(Self {
             params: Params::from_values(values)?,
             neighbours: vec![0; capacity.max_agents],
+            grid: Grid2::with_capacity(capacity.max_agents),
+            candidates: Vec::with_capacity(capacity.max_agents),
         })
     }
 
@@ -60,14 +65,20 @@ impl SwarmAlgorithm for Vicsek1995 {
             Space::PLANAR
         };
         let nf = agents.len() as f64;
+        self.grid.rebuild(
+            agents.iter().map(|a| [a.position_m[0], a.position_m[1]]),
+            p.r_com,
+        );
         for (i, cmd) in out.iter_mut().enumerate().take(agents.len()) {
             let a = &agents[i];
-            let n = metric(
+            let n = metric_in_grid(
+                &self.grid,
                 agents,
                 a.position_m,
                 &space,
                 p.r_com,
                 None,
+                &mut self.candidates,
                 &mut self.neighbours,
             );
             let (mut mx, mut my) = (0.0, 0.0);

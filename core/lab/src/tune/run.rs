@@ -113,7 +113,6 @@ pub fn tune(
     }
     let finished = history.generations.len() >= config.max_generations;
     if finished && !history.generations.is_empty() {
-        write_generation(config, dir, &fingerprint, &history)?;
         convergence(
             &dir.join(CONVERGENCE_FILE),
             &format!("tune {} — convergence", config.name),

@@ -1,4 +1,5 @@
-//! A uniform 2-D cell grid (counting sort) over points, rebuilt without allocation once sized.
+//! A uniform 2-D cell grid (counting sort) over points, rebuilt without allocation once sized,
+//! for neighbour searches that must not be all-pairs on large swarms.
 
 /// Points bucketed into square cells; queries return candidate indices of a square window.
 pub struct Grid2 {
