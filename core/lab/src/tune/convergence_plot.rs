@@ -28,6 +28,9 @@ pub fn convergence(
         let x = evaluations as f64;
         if c.statistic.is_finite() {
             points.push((x, c.statistic));
+            if c.statistic < best && best.is_finite() {
+                best_line.push((x, best)); // a step, not a slope
+            }
             best = best.min(c.statistic);
         }
         if best.is_finite() {
