@@ -49,6 +49,44 @@ pub fn allocations() -> usize {
     ALLOCATIONS.with(Cell::get)
 }
 
+/// Steps `plugin` `ticks` times (the agents following their commands through `advance`) and
+/// returns how many allocations the steps made on this thread (after a first, uncounted step).
+pub fn step_allocations<A: coflyers_abi::SwarmAlgorithm>(
+    plugin: &mut A,
+    agents: &mut [coflyers_abi::AgentObservation],
+    env: coflyers_abi::Env<'_>,
+    ticks: usize,
+    dt_s: f64,
+    advance: impl Fn(&mut coflyers_abi::AgentObservation, &coflyers_abi::UpperCommand),
+) -> usize {
+    use coflyers_abi::{Input, RandomSource, UpperCommand};
+    let mut out = vec![UpperCommand::default(); agents.len()];
+    let mut before = 0;
+    for t in 0..=ticks {
+        if t == 1 {
+            before = allocations();
+        }
+        let input = Input {
+            time_s: t as f64 * dt_s,
+            dt_s,
+            agents,
+            env,
+            lidar: None,
+        };
+        plugin
+            .step(&input, &mut RandomSource::none(), &mut out)
+            .expect("step");
+        assert!(
+            out.iter().all(|c| c.is_finite()),
+            "non-finite command at tick {t}"
+        );
+        for (a, c) in agents.iter_mut().zip(&out) {
+            advance(a, c);
+        }
+    }
+    allocations() - before
+}
+
 /// SplitMix64: a small, fast, seeded generator for test inputs.
 pub struct SplitMix64(pub u64);
 

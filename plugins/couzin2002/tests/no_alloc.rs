@@ -1,10 +1,8 @@
 //! `step` allocates nothing once created (counted by this test binary's global allocator,
 //! which the statically linked plugin shares).
 
-use coflyers_abi::{
-    AgentObservation, ArenaView, Capacity, Env, Input, RandomSource, SwarmAlgorithm, UpperCommand,
-};
-use coflyers_testkit::{CountingAllocator, SplitMix64, allocations};
+use coflyers_abi::{AgentObservation, ArenaView, Capacity, Env, SwarmAlgorithm};
+use coflyers_testkit::{CountingAllocator, SplitMix64, step_allocations};
 use couzin2002::{Couzin2002, Params};
 
 #[global_allocator]
@@ -51,26 +49,11 @@ fn step_does_not_allocate() {
         faces: &[],
         terrain: None,
     };
-    let mut out = vec![UpperCommand::default(); n];
-    let before = allocations();
-    for t in 0..200 {
-        let input = Input {
-            time_s: t as f64 * 0.1,
-            dt_s: 0.1,
-            agents: &agents,
-            env,
-            lidar: None,
-        };
-        plugin
-            .step(&input, &mut RandomSource::none(), &mut out)
-            .unwrap();
-        for (a, c) in agents.iter_mut().zip(&out) {
-            a.velocity_mps = c.velocity_mps;
-            for k in 0..3 {
-                a.position_m[k] += c.velocity_mps[k] * 0.1;
-            }
+    let allocs = step_allocations(&mut plugin, &mut agents, env, 200, 0.1, |a, c| {
+        a.velocity_mps = c.velocity_mps;
+        for k in 0..3 {
+            a.position_m[k] += c.velocity_mps[k] * 0.1;
         }
-    }
-    assert_eq!(allocations() - before, 0);
-    assert!(out.iter().all(|c| c.is_finite()));
+    });
+    assert_eq!(allocs, 0);
 }

@@ -1,10 +1,8 @@
 //! `step` allocates nothing once created (counted by this test binary's global allocator,
 //! which the statically linked plugin shares).
 
-use coflyers_abi::{
-    AgentObservation, ArenaView, Capacity, Env, Input, RandomSource, SwarmAlgorithm, UpperCommand,
-};
-use coflyers_testkit::{CountingAllocator, SplitMix64, allocations};
+use coflyers_abi::{AgentObservation, ArenaView, Capacity, Env, SwarmAlgorithm};
+use coflyers_testkit::{CountingAllocator, SplitMix64, step_allocations};
 use vicsek1995::{Params, Vicsek1995};
 
 #[global_allocator]
@@ -44,25 +42,10 @@ fn step_does_not_allocate() {
         faces: &[],
         terrain: None,
     };
-    let mut out = vec![UpperCommand::default(); n];
-    let before = allocations();
-    for t in 0..200 {
-        let input = Input {
-            time_s: t as f64 * 0.1,
-            dt_s: 0.1,
-            agents: &agents,
-            env,
-            lidar: None,
-        };
-        plugin
-            .step(&input, &mut RandomSource::none(), &mut out)
-            .unwrap();
-        for (a, c) in agents.iter_mut().zip(&out) {
-            a.velocity_mps = c.velocity_mps;
-            a.position_m[0] = (a.position_m[0] + c.velocity_mps[0] * 0.1).rem_euclid(10.0);
-            a.position_m[1] = (a.position_m[1] + c.velocity_mps[1] * 0.1).rem_euclid(10.0);
-        }
-    }
-    assert_eq!(allocations() - before, 0);
-    assert!(out.iter().all(|c| c.is_finite()));
+    let allocs = step_allocations(&mut plugin, &mut agents, env, 200, 0.1, |a, c| {
+        a.velocity_mps = c.velocity_mps;
+        a.position_m[0] = (a.position_m[0] + c.velocity_mps[0] * 0.1).rem_euclid(10.0);
+        a.position_m[1] = (a.position_m[1] + c.velocity_mps[1] * 0.1).rem_euclid(10.0);
+    });
+    assert_eq!(allocs, 0);
 }
