@@ -4,6 +4,7 @@ mod batch;
 mod bench;
 mod cpu_time;
 mod evaluate;
+mod new_plugin;
 mod plugins;
 mod registry;
 mod sim;
@@ -31,6 +32,8 @@ enum Command {
     Batch(batch::BatchArgs),
     /// List the built-in plugins, or describe a plugin library, with its parameters.
     Plugins(plugins::PluginsArgs),
+    /// Create a ready-to-build plugin crate from the template.
+    NewPlugin(new_plugin::NewPluginArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -39,6 +42,7 @@ fn main() -> std::process::ExitCode {
         Command::Sim(a) => sim::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Plugins(a) => plugins::run(a),
+        Command::NewPlugin(a) => new_plugin::run(a),
         Command::Tune(a) => tune::run(a),
         Command::Batch(a) => batch::run(a),
     };

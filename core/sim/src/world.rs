@@ -45,8 +45,8 @@ pub enum WorldError {
     },
 }
 
-/// Number of `dt` steps in `span` rounded as MATLAB's colon/floor see it for the shipped values
-/// (a relative 1e-9 tolerance absorbs 0.1/0.0025 = 40.000000000000007-style rounding).
+/// Number of whole `dt` steps in `span`, as MATLAB's colon sees it: a quotient that rounding put
+/// just below an integer (relative 1e-12, absolute 1e-9) counts as that integer.
 fn floor_steps(span: f64, dt: f64) -> u64 {
     let q = span / dt;
     (q * (1.0 + 1e-12) + 1e-9).floor().max(0.0) as u64
