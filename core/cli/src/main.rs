@@ -4,6 +4,7 @@ mod batch;
 mod bench;
 mod cpu_time;
 mod evaluate;
+mod interrupt;
 mod new_plugin;
 mod plugins;
 mod registry;

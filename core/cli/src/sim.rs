@@ -87,6 +87,44 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
+/// Steps to the end, or until Ctrl-C / SIGTERM (then the partial run is still written).
+fn fly(world: &mut World, bar: &ProgressBar) -> Result<(), RunStop> {
+    let upper = (world.total_steps() / 1000).max(1);
+    loop {
+        match world.step() {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(RunStop::Fault(e)),
+        }
+        if world.steps_done() % upper == 0 {
+            bar.set_position(world.steps_done());
+            if crate::interrupt::requested() {
+                return Err(RunStop::Interrupted(world.time_s()));
+            }
+        }
+    }
+    bar.set_position(world.steps_done());
+    Ok(())
+}
+
+/// Why a run ended early.
+#[derive(Debug)]
+enum RunStop {
+    Fault(coflyers_sim::world::WorldError),
+    Interrupted(f64),
+}
+
+impl std::fmt::Display for RunStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Fault(e) => write!(f, "{e}"),
+            Self::Interrupted(t) => write!(f, "interrupted at t = {t} s"),
+        }
+    }
+}
+
+impl std::error::Error for RunStop {}
+
 /// Runs the `sim` subcommand.
 pub fn run(args: SimArgs) -> Result<()> {
     let mut overrides = overlay_overrides(&args.overlay)?;
@@ -96,7 +134,15 @@ pub fn run(args: SimArgs) -> Result<()> {
     let mut world = build_world(&scenario, &plugin)?;
     let bar = progress_bar(world.total_steps(), args.quiet);
     let (wall0, cpu0) = (Instant::now(), thread_cpu_s());
-    let outcome = world.run(&mut |done, _| bar.set_position(done));
+    crate::interrupt::install();
+    eprintln!(
+        "flying {} drones with `{}` for {} s ({} motion steps); Ctrl-C stops and keeps the results",
+        scenario.number,
+        plugin.name(),
+        scenario.time_max,
+        world.total_steps()
+    );
+    let outcome = fly(&mut world, &bar);
     let (wall_s, cpu_s) = (wall0.elapsed().as_secs_f64(), thread_cpu_s() - cpu0);
     bar.finish_and_clear();
     let dir = write_outputs(
@@ -132,7 +178,7 @@ fn write_outputs(
     plugin: &Choice,
     wall_s: f64,
     cpu_s: f64,
-    error: Option<&coflyers_sim::world::WorldError>,
+    error: Option<&RunStop>,
 ) -> Result<PathBuf> {
     let dir = coflyers_lab::run_dir::create(out, &scenario.name)
         .with_context(|| format!("creating a run directory under {}", out.display()))?;

@@ -131,3 +131,60 @@ fn bad_scenarios_name_the_place() {
         "{err}"
     );
 }
+
+#[test]
+fn an_interrupted_run_keeps_its_partial_results() {
+    use std::io::{BufRead, BufReader};
+    let out = tempfile::tempdir().unwrap();
+    let mut child = coflyers()
+        .args([
+            "sim",
+            "configs/vasarhelyi.toml",
+            "--quiet",
+            "--set",
+            "time_max=100000",
+            "--set",
+            "number=8",
+            "--out",
+        ])
+        .arg(out.path())
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    stderr.read_line(&mut line).unwrap();
+    assert!(line.starts_with("flying 8 drones"), "{line}");
+    // The handler is installed before that line is printed.
+    let kill = Command::new("kill")
+        .arg("-INT")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "an interrupted run must not report success"
+    );
+    assert!(rest.contains("interrupted at t ="), "{rest}");
+    let dir = only_run_dir(out.path());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["extra"]["completed"], false);
+    assert!(
+        summary["extra"]["error"]
+            .as_str()
+            .unwrap()
+            .contains("interrupted")
+    );
+    assert!(summary["motion_steps"].as_u64().unwrap() < 40_000_000);
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert!(
+        metrics.lines().count() >= 2,
+        "the t = 0 evaluation at least"
+    );
+}
