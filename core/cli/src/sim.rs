@@ -96,7 +96,7 @@ fn fly(world: &mut World, bar: &ProgressBar) -> Result<(), RunStop> {
             Ok(false) => break,
             Err(e) => return Err(RunStop::Fault(e)),
         }
-        if world.steps_done() % upper == 0 {
+        if world.steps_done().is_multiple_of(upper) {
             bar.set_position(world.steps_done());
             if crate::interrupt::requested() {
                 return Err(RunStop::Interrupted(world.time_s()));
