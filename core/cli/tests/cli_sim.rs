@@ -157,12 +157,11 @@ fn an_interrupted_run_keeps_its_partial_results() {
     stderr.read_line(&mut line).unwrap();
     assert!(line.starts_with("flying 8 drones"), "{line}");
     // The handler is installed before that line is printed.
-    let kill = Command::new("kill")
-        .arg("-INT")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
+        0
+    );
     let mut rest = String::new();
     std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
     let status = child.wait().unwrap();
