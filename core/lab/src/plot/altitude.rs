@@ -5,7 +5,7 @@ use std::path::Path;
 use coflyers_sim::record::Trajectory;
 use plotters::prelude::*;
 
-use super::common::{self, Canvas, DrawResult, FONT, PlotSize};
+use super::common::{self, Canvas, DrawResult, PlotSize};
 use crate::{LabError, validate};
 
 /// File name inside a run directory.
@@ -31,18 +31,7 @@ fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory) -> DrawResul
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(t_range, z_range)?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("z (m)")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .x_label_formatter(&common::tick)
-        .y_label_formatter(&common::tick)
-        .max_light_lines(1)
-        .light_line_style(RGBColor(240, 240, 240))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()?;
+    common::draw_mesh(&mut chart, "t (s)", "z (m)")?;
 
     let n = trajectory.n_agents;
     let stroke = if n <= 64 { 2 } else { 1 };

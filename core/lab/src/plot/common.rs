@@ -6,6 +6,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::{LabError, atomic};
@@ -32,6 +33,9 @@ impl PlotSize {
 
 /// The drawing surface handed to a plot's draw function.
 pub(crate) type Canvas<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// A chart with linear f64 axes on a bitmap, as every line plot uses.
+pub(crate) type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 /// What a plot's draw function returns.
 pub(crate) type DrawResult = Result<(), Box<dyn Error>>;
 
@@ -202,4 +206,37 @@ pub(crate) fn tick(v: &f64) -> String {
     } else {
         format!("{v}")
     }
+}
+
+/// Draws the light grid, ticks and axis descriptions every line plot shares.
+pub(crate) fn draw_mesh<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    x_desc: &str,
+    y_desc: &str,
+) -> DrawResult {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .max_light_lines(1)
+        .light_line_style(RGBColor(240, 240, 240))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()?;
+    Ok(())
+}
+
+/// Draws the legend box of the labelled series in the upper right corner.
+pub(crate) fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use coflyers_sim::record::MetricSeries;
 use plotters::prelude::*;
 
-use super::common::{self, Canvas, DrawResult, FONT, PlotSize};
+use super::common::{self, Canvas, DrawResult, PlotSize};
 use crate::{LabError, validate};
 
 /// File name inside a run directory.
@@ -31,18 +31,7 @@ fn draw(root: &Canvas<'_>, scenario: &str, metrics: &MetricSeries) -> DrawResult
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(t_range, v_range)?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("value")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .x_label_formatter(&common::tick)
-        .y_label_formatter(&common::tick)
-        .max_light_lines(1)
-        .light_line_style(RGBColor(240, 240, 240))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()?;
+    common::draw_mesh(&mut chart, "t (s)", "value")?;
 
     let m = metrics.names.len();
     for (j, name) in metrics.names.iter().enumerate() {
@@ -59,13 +48,7 @@ fn draw(root: &Canvas<'_>, scenario: &str, metrics: &MetricSeries) -> DrawResult
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
     }
     if m > 0 {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        common::draw_legend(&mut chart)?;
     }
     Ok(())
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use coflyers_sim::record::{Scene, Trajectory};
 use plotters::prelude::*;
 
-use super::common::{self, Canvas, DrawResult, FONT, PlotSize};
+use super::common::{self, Canvas, DrawResult, PlotSize};
 use crate::bounds::{self, Aabb};
 use crate::{LabError, validate};
 
@@ -44,18 +44,7 @@ fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory, scene: &Scen
     }
     let (x_range, y_range) = equal_aspect(&area, &extent)?;
     let mut chart = builder(&area).build_cartesian_2d(x_range, y_range)?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .x_label_formatter(&common::tick)
-        .y_label_formatter(&common::tick)
-        .max_light_lines(1)
-        .light_line_style(RGBColor(240, 240, 240))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()?;
+    common::draw_mesh(&mut chart, "x (m)", "y (m)")?;
 
     let face_fill = RGBColor(215, 215, 215);
     let face_edge = RGBColor(180, 180, 180);
@@ -114,13 +103,7 @@ fn draw(root: &Canvas<'_>, scenario: &str, trajectory: &Trajectory, scene: &Scen
         .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())?
         .label("end")
         .legend(|(x, y)| Cross::new((x, y), 5, BLACK.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    common::draw_legend(&mut chart)?;
     Ok(())
 }
 

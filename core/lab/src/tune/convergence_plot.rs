@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use super::history::History;
 use crate::LabError;
 use crate::plot::PlotSize;
-use crate::plot::common::{self, Canvas, DrawResult, FONT};
+use crate::plot::common::{self, Canvas, DrawResult};
 
 /// File name inside a tuning directory.
 pub const CONVERGENCE_FILE: &str = "convergence.png";
@@ -57,18 +57,7 @@ fn draw(
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(x_range, y_range)?;
-    chart
-        .configure_mesh()
-        .x_desc("simulations")
-        .y_desc(label)
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .x_label_formatter(&common::tick)
-        .y_label_formatter(&common::tick)
-        .max_light_lines(1)
-        .light_line_style(RGBColor(240, 240, 240))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw()?;
+    common::draw_mesh(&mut chart, "simulations", label)?;
     let grey = RGBColor(150, 150, 150);
     chart
         .draw_series(points.iter().map(|&p| Circle::new(p, 3, grey.filled())))?
@@ -79,12 +68,6 @@ fn draw(
         .draw_series(common::polyline(best, style))?
         .label("best so far")
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    common::draw_legend(&mut chart)?;
     Ok(())
 }
