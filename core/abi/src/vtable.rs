@@ -10,7 +10,7 @@ use crate::random::RandomSource;
 use crate::text::{ErrorText, StrRef};
 
 /// Bumped on any incompatible change of the types in this crate.
-pub const ABI_VERSION: u32 = 1;
+pub const ABI_VERSION: u32 = 2;
 
 /// Prefix of the symbol a `cdylib` plugin exports (`extern "C" fn() -> *const PluginVTable`);
 /// the rest is the crate name, so several plugins can be linked into one binary.
