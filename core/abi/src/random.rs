@@ -157,7 +157,8 @@ mod tests {
         let mut buf = [0.0; 5];
         lent.fill_uniform(&mut buf);
         let next = lent.uniform();
-        let singles: Vec<f64> = (0..6).map(|_| b.uniform()).collect();
+        let mut singles = [0.0; 6];
+        singles.iter_mut().for_each(|u| *u = b.uniform());
         assert_eq!(&buf[..], &singles[..5]);
         assert_eq!(next, singles[5]);
         lent.fill_normal(&mut buf[..2]);
