@@ -19,6 +19,31 @@ use crate::sim::build_world;
 /// the speed-up is reported for `configs/vasarhelyi.toml` only.
 const ORIGINAL_CPU_S: f64 = 929.07;
 
+/// The original under GNU Octave per shipped scenario, CPU s: Vasarhelyi from the reference
+/// metadata of the default run, Vicsek from `vicsek95_h_d_l_n_meta.csv` (22.756 s; the other two
+/// Vicsek configs have the same agent and step counts), Couzin from issue 3 ("19–27 CPU s" for
+/// the four configs, no per-config numbers: the lower end is used, so the ratio is the
+/// conservative one). `None`: no Octave time on record (the ratio is not reported).
+const ORIGINALS: &[(&str, Option<f64>)] = &[
+    ("configs/vasarhelyi.toml", Some(ORIGINAL_CPU_S)),
+    ("configs/vicsek95_h_d_l_n.toml", Some(22.756)),
+    ("configs/vicsek95_h_d_h_n.toml", Some(22.756)),
+    ("configs/vicsek95_l_d_l_n.toml", Some(22.756)),
+    ("configs/couzin2002_torus.toml", Some(19.0)),
+    ("configs/couzin2002_swarm.toml", Some(19.0)),
+    ("configs/couzin2002_dynamic_parallel.toml", Some(19.0)),
+    (
+        "configs/couzin2002_dynamic_highly_parallel.toml",
+        Some(19.0),
+    ),
+    ("configs/pso.toml", None),
+    ("configs/terrain.toml", None),
+    ("configs/obstacles.toml", None),
+];
+
+/// The speed-up the issue asks for.
+const TARGET_SPEEDUP: f64 = 1000.0;
+
 /// Arguments of `coflyers bench`.
 #[derive(Args)]
 pub struct BenchArgs {
@@ -47,12 +72,20 @@ pub struct BenchArgs {
     /// Simulated seconds of the shortened terrain and obstacle runs (`--maps`).
     #[arg(long, default_value_t = 40.0)]
     pub maps_time_s: f64,
+    /// Time every shipped scenario of the original in full (Vasarhelyi, the Vicsek and Couzin
+    /// configs, PSO, terrain, obstacles) against the original's Octave CPU time.
+    #[arg(long)]
+    pub originals: bool,
+    /// Runs per scenario with `--originals`; the fastest counts (the machine may be shared).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
 }
 
 struct Timed {
     cpu_s: f64,
     wall_s: f64,
     drone_steps: f64,
+    agents: usize,
     fitness: f64,
     shills: usize,
 }
@@ -73,6 +106,7 @@ fn time_scenario(path: &Path, overrides: &[Override]) -> Result<Timed> {
         cpu_s,
         wall_s,
         drone_steps: world.steps_done() as f64 * scenario.number as f64,
+        agents: scenario.number,
         fitness: world.averages().fitness,
         shills: world.shills().len(),
     })
@@ -86,6 +120,9 @@ fn set(s: String) -> Result<Override> {
 pub fn run(args: BenchArgs) -> Result<()> {
     if args.maps {
         return maps::run(&args);
+    }
+    if args.originals {
+        return originals(&args);
     }
     let mut base = Vec::new();
     if let Some(t) = args.time_max {
@@ -142,6 +179,65 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "scaling": rows,
         });
         std::fs::write(path, serde_json::to_string_pretty(&doc)?)?;
+    }
+    Ok(())
+}
+
+/// The `--originals` table: fastest of `repeat` full runs per scenario, ratio to Octave.
+fn originals(args: &BenchArgs) -> Result<()> {
+    println!(
+        "{:<48} {:>7} {:>7} {:>10} {:>9} {:>10} {:>9}",
+        "scenario (full run, fastest of repeats)",
+        "agents",
+        "steps",
+        "CPU s",
+        "ns/a-step",
+        "Octave s",
+        "speed-up"
+    );
+    let mut rows = Vec::new();
+    let mut short = Vec::new();
+    for &(path, octave_s) in ORIGINALS {
+        let mut best: Option<Timed> = None;
+        for _ in 0..args.repeat.max(1) {
+            let t = time_scenario(Path::new(path), &[])?;
+            if best.as_ref().is_none_or(|b| t.cpu_s < b.cpu_s) {
+                best = Some(t);
+            }
+        }
+        let Some(t) = best else { continue };
+        let agents = t.agents;
+        let steps = t.drone_steps / agents as f64;
+        let ns = t.cpu_s / t.drone_steps * 1e9;
+        let ratio = octave_s.map(|o| o / t.cpu_s);
+        println!(
+            "{path:<48} {agents:>7} {steps:>7.0} {:>10.4} {ns:>9.1} {:>10} {:>9}",
+            t.cpu_s,
+            octave_s.map_or("-".into(), |o| format!("{o:.3}")),
+            ratio.map_or("-".into(), |r| format!("{r:.0}x")),
+        );
+        if ratio.is_some_and(|r| r < TARGET_SPEEDUP) {
+            short.push(path);
+        }
+        rows.push(
+            json!({"scenario": path, "agents": agents, "steps": steps, "cpu_s": t.cpu_s,
+                         "wall_s": t.wall_s, "ns_per_agent_step": ns, "octave_cpu_s": octave_s,
+                         "speedup_vs_octave": ratio, "fitness": t.fitness}),
+        );
+    }
+    if short.is_empty() {
+        println!("every scenario with an Octave time is at least {TARGET_SPEEDUP:.0}x faster");
+    } else {
+        println!(
+            "below {TARGET_SPEEDUP:.0}x the Octave time: {}",
+            short.join(", ")
+        );
+    }
+    if let Some(path) = &args.json {
+        std::fs::write(
+            path,
+            serde_json::to_string_pretty(&json!({"originals": rows}))?,
+        )?;
     }
     Ok(())
 }
