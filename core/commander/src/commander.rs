@@ -1124,6 +1124,9 @@ impl Commander {
                     row.sent = sent[r];
                     row.mode = modes[r].mode() as u32;
                     row.safety_flags = flags[r];
+                    let state = poses.state(ids[r]);
+                    row.bridge_flags = state.map_or(0, |s| s.flags);
+                    row.battery_frac = state.map_or(f32::NAN, |s| s.battery_frac as f32);
                 }
             })
         };

@@ -239,13 +239,26 @@ fn records_carry_what_the_plugin_saw_and_what_was_sent() {
     );
     let mut fleet = Fleet::line(&[4, 9], 1.0);
     let mut clock = Clock::new(100.0);
-    for _ in 0..3 {
+    for k in 0..3 {
         fleet.advance(&b[0], 0.01);
+        if k == 2 {
+            // The bridge's own failsafe and a low battery show in the record's bridge fields.
+            fleet.states[1].flags |= DroneState::FLAG_FAILSAFE | DroneState::FLAG_BATTERY_LOW;
+            fleet.states[1].battery_frac = 0.08;
+        }
         fleet.publish(&b[0], clock.unix_ns());
         c.tick(clock.next());
     }
     let recs = recs.lock().unwrap();
     assert_eq!(recs.len(), 3);
+    assert_eq!(recs[0].rows[1].bridge_flags, DroneState::FLAG_FLYING);
+    assert_eq!(recs[0].rows[1].battery_frac, 0.9);
+    assert_eq!(
+        recs[2].rows[1].bridge_flags,
+        DroneState::FLAG_FLYING | DroneState::FLAG_FAILSAFE | DroneState::FLAG_BATTERY_LOW
+    );
+    assert_eq!(recs[2].rows[1].battery_frac, 0.08);
+    assert_eq!(recs[2].rows[0].bridge_flags, DroneState::FLAG_FLYING);
     for (k, r) in recs.iter().enumerate() {
         assert_eq!(r.tick, k as u64);
         assert_eq!(r.generation, 1);

@@ -82,6 +82,8 @@ pub const CSV_COLUMNS: &[&str] = &[
     "sent_v14",
     "sent_v15",
     "safety_flags",
+    "bridge_flags",
+    "battery_frac",
     "lateness_us",
     "tick_us",
 ];
@@ -145,6 +147,8 @@ fn csv_fields(rec: &TickRecord, row: &DroneTick, f: &mut Vec<String>) {
         f.push(if i < n { v.to_string() } else { String::new() });
     }
     f.push(row.safety_flags.to_string());
+    f.push(row.bridge_flags.to_string());
+    f.push(row.battery_frac.to_string());
     f.push((rec.lateness_ns as f64 / 1e3).to_string());
     f.push((rec.duration_ns as f64 / 1e3).to_string());
 }
@@ -156,7 +160,7 @@ const VEC3: &str =
 
 fn state_schema() -> String {
     format!(
-        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"drone state","type":"object","properties":{{"tick":{{"type":"integer"}},"drone":{{"type":"integer"}},"flags":{{"type":"integer"}},"mode":{{"type":"integer"}},"in_plugin":{{"type":"boolean"}},"pose_age_s":{{"type":["number","null"]}},"position_m":{VEC3},"velocity_mps":{VEC3},"acceleration_mps2":{VEC3},"attitude_rad":{VEC3}}}}}"#
+        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"drone state","type":"object","properties":{{"tick":{{"type":"integer"}},"drone":{{"type":"integer"}},"flags":{{"type":"integer"}},"bridge_flags":{{"type":"integer"}},"battery_frac":{{"type":["number","null"]}},"mode":{{"type":"integer"}},"in_plugin":{{"type":"boolean"}},"pose_age_s":{{"type":["number","null"]}},"position_m":{VEC3},"velocity_mps":{VEC3},"acceleration_mps2":{VEC3},"attitude_rad":{VEC3}}}}}"#
     )
 }
 
@@ -276,6 +280,8 @@ impl Mcap {
                     "tick": rec.tick,
                     "drone": o.id,
                     "flags": o.flags,
+                    "bridge_flags": row.bridge_flags,
+                    "battery_frac": row.battery_frac,
                     "mode": row.mode,
                     "in_plugin": row_in_plugin(row),
                     "pose_age_s": row.pose_age_s,

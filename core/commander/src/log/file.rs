@@ -20,7 +20,7 @@
 //! tick payload:
 //!   the first TICK_FIXED_BYTES bytes of the `#[repr(C)]` TickRecord (tick … plugin_ran), then
 //!   n_drones rows of DroneTick, each its raw `#[repr(C)]` bytes (all fields are u32 / u64 /
-//!   i64 / f64 with no padding: checked at compile time below).
+//!   i64 / f32 / f64 with no padding: checked at compile time below).
 //! event payload:
 //!   serde_json of a `LogEvent`.
 //! ```
@@ -38,7 +38,7 @@ use super::record::{DroneTick, TickRecord};
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"CFLYLOG\0";
 /// Format version written and accepted.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Preamble length in bytes.
 pub const PREAMBLE_BYTES: usize = 24;
 /// Frame header length: kind, len, crc.
@@ -69,7 +69,7 @@ const _: () = {
                 + 8
                 + size_of::<UpperCommand>()
                 + size_of::<DroneCommand>()
-                + 2 * 4
+                + 4 * 4
     );
     assert!(TICK_FIXED_BYTES == 6 * 8 + 2 * 4 + 8 + 2 * 4);
     assert!(size_of::<TickRecord>() == TICK_FIXED_BYTES + MAX_DRONES * ROW_BYTES);

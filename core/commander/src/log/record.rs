@@ -20,6 +20,11 @@ pub struct DroneTick {
     pub mode: u32,
     /// Safety filter interventions, `safety::FLAG_*` bits.
     pub safety_flags: u32,
+    /// The bridge's `DroneState::FLAG_*` bits of the newest state at the tick (flying,
+    /// pose_invalid, lost, failsafe, battery_low); 0 if no state has arrived.
+    pub bridge_flags: u32,
+    /// The bridge's battery charge, fraction 0..1 (NaN when unknown or no state yet).
+    pub battery_frac: f32,
 }
 
 /// One tick. Only the first `n_drones` rows are meaningful (and written to disk).
