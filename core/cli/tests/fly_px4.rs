@@ -331,12 +331,19 @@ fn a_px4_vehicle_whose_setpoint_stream_stalls_holds_in_failsafe_and_is_not_re_en
         t.contains("vehicle 1 (sysid 2): left OFFBOARD for AUTO.LOITER")
     });
     assert!(bridge_log.contains("reported in failsafe"), "{bridge_log}");
-    // The commander's status shows the bridge's flag, for that vehicle only.
-    let s = f.wait_status("vehicle 1 in failsafe", Duration::from_secs(10), |s| {
-        s.drones[1].bridge_flags.iter().any(|f| f == "failsafe")
-    });
+    // The commander's status shows the bridge's flag, for that vehicle only, and the commander
+    // took that vehicle from the algorithm into its fallback (it does not fight PX4's hold).
+    let s = f.wait_status(
+        "vehicle 1 in failsafe and fallback",
+        Duration::from_secs(10),
+        |s| {
+            s.drones[1].bridge_flags.iter().any(|f| f == "failsafe")
+                && s.drones[1].mode == "fallback"
+        },
+    );
     assert!(
-        !s.drones[0].bridge_flags.iter().any(|f| f == "failsafe"),
+        !s.drones[0].bridge_flags.iter().any(|f| f == "failsafe")
+            && s.drones[0].mode == "algorithm",
         "{s:#?}"
     );
     // The mission goes on and lands everyone, the held vehicle included (LAND works from hold).
@@ -350,12 +357,12 @@ fn a_px4_vehicle_whose_setpoint_stream_stalls_holds_in_failsafe_and_is_not_re_en
     let out = vehicles[1].output();
     assert_eq!(out.matches("mode offboard after").count(), 1, "{out}");
     assert!(out.contains("land"), "{out}");
-    // In the log: vehicle 1 held still (PX4 hold) while the algorithm still commanded it,
-    // during the last 3 s of the algorithm phase, while the others moved.
+    // In the log: vehicle 1 held still (PX4 hold) in the commander's fallback (mode 6) until
+    // the mission landed it, while the others flew the algorithm.
     let rows = logged_rows(&f.log);
-    let algo: Vec<[f64; 3]> = rows[1].iter().filter(|r| r.0 == 3).map(|r| r.1).collect();
-    assert!(algo.len() > 60, "{} algorithm ticks", algo.len());
-    let tail = &algo[algo.len() - 30..];
+    let held: Vec<[f64; 3]> = rows[1].iter().filter(|r| r.0 == 6).map(|r| r.1).collect();
+    assert!(held.len() > 60, "{} fallback ticks", held.len());
+    let tail = &held[held.len() - 30..];
     for p in tail {
         let d = (0..3)
             .map(|k| (p[k] - tail[0][k]).abs())

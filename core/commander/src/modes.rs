@@ -4,15 +4,16 @@
 //! | mode | sends | leaves when |
 //! |---|---|---|
 //! | Idle | `NONE` | operator Takeoff (or Algorithm if the bridge says it is flying) |
-//! | TakingOff | `TAKEOFF [h]` | within 0.1 m of `h` → Hover; stale / lost → Fallback |
+//! | TakingOff | `TAKEOFF [h]` | within 0.1 m of `h` → Hover; stale / lost, bridge failsafe → Fallback |
 //! | Hover | `HOVER` (position latched) | operator command |
-//! | Algorithm | the plugin's command | stale / lost pose or plugin fault → Fallback |
+//! | Algorithm | the plugin's command | stale / lost pose, bridge failsafe (`FLAG_FAILSAFE`) or plugin fault → Fallback |
 //! | Landing | `LAND [0]` | z < 0.1 m and the bridge cleared FLAG_FLYING → Idle |
 //! | Emergency | `EMERGENCY` every tick | never (terminal) |
 //! | Fallback | `HOVER`, or `LAND [0]` (config) | operator command; a landed Land-fallback → Idle |
 //!
 //! A drone in Fallback stays there until an operator (or the mission) hands it back: a pose
-//! that turns fresh again does not resume the algorithm by itself.
+//! that turns fresh again, or a bridge failsafe that clears, does not resume the algorithm by
+//! itself.
 
 use coflyers_abi::{ControlMode, UpperCommand};
 use coflyers_wire::message::{CommandKind, DroneState};
@@ -168,6 +169,12 @@ fn flying(s: Option<&DroneState>) -> bool {
     s.is_some_and(|s| s.flags & DroneState::FLAG_FLYING != 0)
 }
 
+/// The bridge's own failsafe has the drone (PX4 left OFFBOARD, mocap loss, commander silence,
+/// critical battery): the commander stops flying it with the algorithm, so the two never fight.
+fn bridge_failsafe(s: Option<&DroneState>) -> bool {
+    s.is_some_and(|s| s.flags & DroneState::FLAG_FAILSAFE != 0)
+}
+
 impl DroneMode {
     /// A drone starting in `mode`.
     pub const fn new(mode: Mode) -> Self {
@@ -237,7 +244,7 @@ impl DroneMode {
         health: PoseHealth,
         plugin: Option<&Setpoint>,
     ) -> Setpoint {
-        if matches!(health, PoseHealth::Stale | PoseHealth::Lost) {
+        if matches!(health, PoseHealth::Stale | PoseHealth::Lost) || bridge_failsafe(state) {
             self.fall_back(state);
         }
         let z = state.map(|s| s.position_m[2]);

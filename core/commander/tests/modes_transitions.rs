@@ -120,6 +120,40 @@ fn algorithm_sends_the_plugin_command_and_falls_back_on_a_bad_pose() {
 }
 
 #[test]
+fn a_bridge_failsafe_takes_the_drone_from_the_algorithm_and_stays_after_it_clears() {
+    let cmd = Setpoint {
+        kind: CommandKind::VELOCITY_HORIZONTAL,
+        values: [0.1, 0.2, 1.0, 0.0],
+    };
+    let mut held = st(1.0, true);
+    held.flags |= DroneState::FLAG_FAILSAFE;
+    for (from, settings, sends) in [
+        (Mode::Algorithm, HOVER_FB, CommandKind::HOVER),
+        (Mode::TakingOff, LAND_FB, CommandKind::LAND),
+    ] {
+        let mut m = DroneMode::new(from);
+        let out = m.update(&settings, Some(&held), PoseHealth::Fresh, Some(&cmd));
+        assert_eq!(m.mode(), Mode::Fallback, "from {from:?}");
+        assert_eq!(out, sp(sends));
+        // The failsafe clears: the drone stays in the fallback until an operator says otherwise.
+        m.update(
+            &settings,
+            Some(&st(1.0, true)),
+            PoseHealth::Fresh,
+            Some(&cmd),
+        );
+        assert_eq!(m.mode(), Mode::Fallback);
+        assert!(m.apply(FlightCommand::Algorithm, Some(&st(1.0, true))));
+    }
+    // Landing, Hover and Idle drones keep their mode (their commands do not fight the bridge).
+    for mode in [Mode::Landing, Mode::Hover, Mode::Idle] {
+        let mut m = DroneMode::new(mode);
+        m.update(&HOVER_FB, Some(&held), PoseHealth::Fresh, None);
+        assert_eq!(m.mode(), mode);
+    }
+}
+
+#[test]
 fn landing_ends_idle_only_when_low_and_no_longer_flying() {
     let mut m = DroneMode::new(Mode::Algorithm);
     assert!(m.apply(FlightCommand::Land, Some(&st(1.0, true))));
@@ -252,6 +286,37 @@ fn the_mission_takes_off_flies_and_lands() {
     }
     assert_eq!(mission.step(3.0, &mut modes, &ground), None);
     assert_eq!(mission.phase(), MissionPhase::Done);
+}
+
+#[test]
+fn a_drone_whose_bridge_fails_safe_during_takeoff_does_not_hold_up_the_mission() {
+    let mut modes = vec![DroneMode::new(Mode::Idle); 2];
+    let mut mission = Mission::new(MissionConfig {
+        takeoff: true,
+        algorithm_s: 1.0,
+    });
+    let ground = |_: usize| Some(st(0.0, false));
+    assert_eq!(
+        mission.step(0.0, &mut modes, &ground),
+        Some(FlightCommand::Takeoff)
+    );
+    // Drone 0 reaches height; drone 1's bridge could not engage it (PX4 refused OFFBOARD).
+    let mut refused = st(0.0, false);
+    refused.flags |= DroneState::FLAG_FAILSAFE;
+    modes[0].update(&HOVER_FB, Some(&st(1.0, true)), PoseHealth::Fresh, None);
+    modes[1].update(&HOVER_FB, Some(&refused), PoseHealth::Fresh, None);
+    assert_eq!(modes[1].mode(), Mode::Fallback);
+    let now = |i: usize| Some(if i == 0 { st(1.0, true) } else { refused });
+    assert_eq!(
+        mission.step(0.5, &mut modes, &now),
+        Some(FlightCommand::Algorithm)
+    );
+    assert_eq!(modes[0].mode(), Mode::Algorithm);
+    assert_eq!(
+        modes[1].mode(),
+        Mode::Fallback,
+        "not handed to the algorithm"
+    );
 }
 
 #[test]
