@@ -10,9 +10,17 @@
 //! reproduces the original's rules exactly.
 //!
 //! Draw order per step (the original's): 3·N uniforms, agent by agent (MATLAB `rand(3, N)`,
-//! column-major), then N normals. The default mode consumes the same draws (the third uniform
+//! column-major), then N normals, fetched with one `fill_uniform` and one `fill_normal` call
+//! into buffers sized at create. The default mode consumes the same draws (the third uniform
 //! of each agent is unused), so both modes keep the host stream aligned.
+//!
+//! Results are deterministic on every CPU: the zone sums are exact fixed-point sums and the
+//! geometry and noise use IEEE operations and `coflyers_fastmath` only (no libm), so the
+//! vectorised kernels (AVX-512, AVX2, picked at run time) give the bits of the scalar
+//! definitions (`zones::direction`, `noise::noisy`); see `zones` for the rounding-level
+//! differences from the spec's formulas.
 
+mod noise;
 mod params;
 mod vec3;
 mod zones;
@@ -24,7 +32,7 @@ use coflyers_abi::{
 use coflyers_neighbours::Space;
 
 pub use params::{PARAMS, Params};
-use vec3::{V3, norm, rotate, scale};
+use vec3::{V3, norm, scale};
 
 /// Regulariser of the heading normalisation V̂ = v/(|v| + 1e-8), m/s (the original's).
 const HEADING_EPS_MPS: f64 = 1e-8;
@@ -33,12 +41,15 @@ const HEADING_EPS_MPS: f64 = 1e-8;
 pub struct Couzin2002 {
     params: Params,
     headings: Vec<V3>,
-    axes: Vec<V3>,
-    angles: Vec<f64>,
-    /// Desired directions before noise, one per agent.
+    /// The step's 3·N uniforms (agent by agent) and N normals.
+    uniforms: Vec<f64>,
+    normals: Vec<f64>,
+    /// Desired directions, before and then after the noise, one per agent.
     directions: Vec<V3>,
     /// Structure-of-arrays copies for the blocked zone evaluation.
     blocks: zones::Blocks,
+    /// The vectorised noise rotation.
+    noise: noise::Noise,
 }
 
 impl SwarmAlgorithm for Couzin2002 {
@@ -53,10 +64,11 @@ impl SwarmAlgorithm for Couzin2002 {
         Ok(Self {
             params: Params::from_values(values)?,
             headings: vec![[0.0; 3]; n],
-            axes: vec![[0.0; 3]; n],
-            angles: vec![0.0; n],
+            uniforms: vec![0.0; 3 * n],
+            normals: vec![0.0; n],
             directions: vec![[0.0; 3]; n],
             blocks: zones::Blocks::with_capacity(n),
+            noise: noise::Noise::new(n),
         })
     }
 
@@ -87,12 +99,8 @@ impl SwarmAlgorithm for Couzin2002 {
             }
             *h = scale(v, 1.0 / (norm(v) + HEADING_EPS_MPS));
         }
-        for axis in self.axes[..n].iter_mut() {
-            *axis = [random.uniform(), random.uniform(), random.uniform()];
-        }
-        for angle in self.angles[..n].iter_mut() {
-            *angle = random.normal();
-        }
+        random.fill_uniform(&mut self.uniforms[..3 * n]);
+        random.fill_normal(&mut self.normals[..n]);
         self.blocks.directions(
             &p,
             &space,
@@ -100,8 +108,15 @@ impl SwarmAlgorithm for Couzin2002 {
             &self.headings[..n],
             &mut self.directions[..n],
         );
+        self.noise.apply(
+            &p,
+            planar,
+            &mut self.directions[..n],
+            &self.uniforms[..3 * n],
+            &self.normals[..n],
+        );
         for (i, cmd) in out.iter_mut().enumerate().take(n) {
-            let d = noisy(&p, planar, self.directions[i], self.axes[i], self.angles[i]);
+            let d = self.directions[i];
             let a = &agents[i];
             let (mode, z) = if p.dim == 3 {
                 (ControlMode::VELOCITY, a.position_m[2])
@@ -124,25 +139,6 @@ impl SwarmAlgorithm for Couzin2002 {
         self.params = Params::from_values(values)?;
         Ok(())
     }
-}
-
-/// `d` rotated by the noise: axis from the three uniforms `u`, angle from the standard normal
-/// `z` (spec §2.3 step 6).
-fn noisy(p: &Params, planar: bool, d: V3, u: V3, z: f64) -> V3 {
-    if p.compat_original {
-        // First-octant axis; the angle is drawn in degrees and converted back.
-        let e = scale(u, 1.0 / norm(u));
-        let phi_deg = z * (p.sigma * 180.0 / std::f64::consts::PI);
-        return rotate(d, e, phi_deg * std::f64::consts::PI / 180.0);
-    }
-    let phi = p.sigma * z;
-    if planar {
-        return rotate(d, [0.0, 0.0, 1.0], phi);
-    }
-    let cz = 2.0 * u[0] - 1.0;
-    let s = (1.0 - cz * cz).max(0.0).sqrt();
-    let (sin_psi, cos_psi) = (std::f64::consts::TAU * u[1]).sin_cos();
-    rotate(d, [s * cos_psi, s * sin_psi, cz], phi)
 }
 
 export_plugin!(Couzin2002);
