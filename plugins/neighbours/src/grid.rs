@@ -4,8 +4,6 @@
 /// Points bucketed into square cells; queries return candidate indices of a square window.
 pub struct Grid2 {
     points: Vec<[f64; 2]>,
-    /// `points` in cell order (`sorted[k] = points[order[k]]`), so a window row is contiguous.
-    sorted: Vec<[f64; 2]>,
     /// Point indices sorted by cell.
     order: Vec<u32>,
     /// `cell_start[c]..cell_start[c + 1]` indexes `order` for cell c.
@@ -24,7 +22,6 @@ impl Grid2 {
         let max_cells = 4 * n + 64;
         Self {
             points: Vec::with_capacity(n),
-            sorted: Vec::with_capacity(n),
             order: Vec::with_capacity(n),
             cell_start: Vec::with_capacity(max_cells + 1),
             cell_of: Vec::with_capacity(n),
@@ -99,10 +96,6 @@ impl Grid2 {
             self.cell_start[c] = self.cell_start[c - 1];
         }
         self.cell_start[0] = 0;
-        self.sorted.clear();
-        for &i in &self.order {
-            self.sorted.push(self.points[i as usize]);
-        }
     }
 
     fn axis_cell(&self, x: f64, k: usize, n: usize) -> usize {
@@ -144,94 +137,6 @@ impl Grid2 {
             );
             out.extend_from_slice(&self.order[s..e]);
         }
-    }
-}
-
-impl Grid2 {
-    /// Inserts into `set` every point index `j` with `dx² + dy² < bound_sq`, where
-    /// `(dx, dy) = points[j] − c` (visiting only the cells within `r_m` of `c`, `r_m` ≥ the
-    /// radius that `bound_sq` stands for). With `bound_sq = squared_bound(r)` and `r_m = r` this
-    /// is the set of points at planar distance `< r`, as [`crate::metric`] finds it.
-    pub fn insert_within(&self, c: [f64; 2], r_m: f64, bound_sq: f64, set: &mut IndexSet) {
-        if self.points.is_empty() {
-            return;
-        }
-        if !(r_m.is_finite() && c[0].is_finite() && c[1].is_finite()) {
-            self.insert_range(0, self.sorted.len(), c, bound_sq, set);
-            return;
-        }
-        let (x0, x1) = (
-            self.axis_cell(c[0] - r_m, 0, self.nx),
-            self.axis_cell(c[0] + r_m, 0, self.nx),
-        );
-        let (y0, y1) = (
-            self.axis_cell(c[1] - r_m, 1, self.ny),
-            self.axis_cell(c[1] + r_m, 1, self.ny),
-        );
-        for cy in y0..=y1 {
-            let row = cy * self.nx;
-            let (s, e) = (
-                self.cell_start[row + x0] as usize,
-                self.cell_start[row + x1 + 1] as usize,
-            );
-            self.insert_range(s, e, c, bound_sq, set);
-        }
-    }
-
-    #[inline]
-    fn insert_range(&self, s: usize, e: usize, c: [f64; 2], bound_sq: f64, set: &mut IndexSet) {
-        for (p, &j) in self.sorted[s..e].iter().zip(&self.order[s..e]) {
-            let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
-            set.insert_if(j, dx * dx + dy * dy < bound_sq);
-        }
-    }
-}
-
-/// A set of point indices below a fixed capacity (a bit set), drained in ascending order, so a
-/// grid search can feed sums that must run in index order.
-pub struct IndexSet {
-    words: Vec<u64>,
-    /// Word range possibly non-zero: `lo..hi`.
-    lo: usize,
-    hi: usize,
-}
-
-impl IndexSet {
-    /// An empty set for indices below `n` (allocated here, never later).
-    pub fn with_capacity(n: usize) -> Self {
-        let w = n.div_ceil(64);
-        Self {
-            words: vec![0; w],
-            lo: w,
-            hi: 0,
-        }
-    }
-
-    /// Inserts `j` if `cond` (branch-free; the word range widens either way).
-    ///
-    /// # Panics
-    /// If `j` is not below the capacity.
-    #[inline]
-    pub fn insert_if(&mut self, j: u32, cond: bool) {
-        let w = (j / 64) as usize;
-        self.words[w] |= (cond as u64) << (j % 64);
-        self.lo = self.lo.min(w);
-        self.hi = self.hi.max(w + 1);
-    }
-
-    /// Calls `f` on every member in ascending order and empties the set.
-    #[inline]
-    pub fn drain(&mut self, mut f: impl FnMut(u32)) {
-        for w in self.lo..self.hi {
-            let mut bits = self.words[w];
-            self.words[w] = 0;
-            while bits != 0 {
-                f((w as u32) * 64 + bits.trailing_zeros());
-                bits &= bits - 1;
-            }
-        }
-        self.lo = self.words.len();
-        self.hi = 0;
     }
 }
 
@@ -322,38 +227,6 @@ mod tests {
         assert_eq!(squared_bound(0.0), 0.0);
         assert_eq!(squared_bound(-1.0), 0.0);
         assert!(squared_bound(f64::NAN).is_nan());
-    }
-
-    #[test]
-    fn insert_within_equals_the_definition_in_index_order() {
-        let mut g = Grid2::with_capacity(400);
-        let mut set = IndexSet::with_capacity(400);
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let pts: Vec<[f64; 2]> = (0..400)
-            .map(|_| [rnd() * 12.0 - 2.0, rnd() * 8.0])
-            .collect();
-        for r in [0.3, 1.0, 2.5, 50.0] {
-            g.rebuild(pts.iter().copied(), r);
-            let b = squared_bound(r);
-            for q in &pts[..60] {
-                g.insert_within(*q, r, b, &mut set);
-                let mut got = Vec::new();
-                set.drain(|j| got.push(j));
-                let want: Vec<u32> = (0..pts.len() as u32)
-                    .filter(|&j| {
-                        let p = pts[j as usize];
-                        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() < r
-                    })
-                    .collect();
-                assert_eq!(got, want, "r {r}");
-            }
-        }
     }
 
     #[test]

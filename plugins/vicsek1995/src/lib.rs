@@ -3,47 +3,54 @@
 //! (noisy, horizontal) velocity direction of the agents within `r_com` of it, itself included,
 //! plus a uniform angular noise in [−eta/2, eta/2), and flies at `v_flock` at 1 m height.
 //!
-//! Draw order: one `random.uniform()` per agent, in index order (the original's `rand(1, N)`),
-//! even when `eta = 0`. Like the original, neighbour distances ignore the periodic boundary
-//! unless `periodic_neighbours = 1` (bug #22). The heading change is rate-limited by the
-//! point-mass-rotation model, not here.
+//! Draw order: one uniform per agent, in index order (the original's `rand(1, N)`), even when
+//! `eta = 0`, drawn with one `fill_uniform` per step. Like the original, neighbour distances
+//! ignore the periodic boundary unless `periodic_neighbours = 1` (bug #22). The heading change
+//! is rate-limited by the point-mass-rotation model, not here.
+//!
+//! A step: the agents are counting-sorted into cells of `r_com` (`cells.rs`), the neighbour
+//! velocity sums are taken for groups of eight agents at once (`kernel.rs`: AVX-512, AVX2 or
+//! scalar, the same bits), then the headings of all agents (`heading.rs`) and the commands.
+//! The range test is exactly `dx² + dy² < squared_bound(r_com)`, i.e. `d < r_com`; the sums
+//! run in cell order (deterministic, not index order). With `periodic_neighbours = 1` the sums
+//! are taken over all pairs with minimum-image distances, in index order.
 
+mod cells;
+mod heading;
+mod kernel;
 mod params;
 
 use coflyers_abi::{
-    Capacity, ControlMode, Input, ParamSpec, RandomSource, StepError, SwarmAlgorithm, UpperCommand,
-    export_plugin,
+    AgentObservation, Capacity, ControlMode, Input, ParamSpec, RandomSource, StepError,
+    SwarmAlgorithm, UpperCommand, export_plugin,
 };
-use coflyers_neighbours::{Grid2, IndexSet, Space, VerletLists, metric, squared_bound};
+use coflyers_neighbours::{Space, metric, squared_bound};
 
+use cells::Cells;
+pub use kernel::Kernel;
 pub use params::{PARAMS, Params};
 
 /// Commanded altitude, m (fixed in the original).
 pub const HEIGHT_M: f64 = 1.0;
 
-/// Skin of the candidate lists as a fraction of `r_com`: the lists are rebuilt after an agent
-/// moved [`coflyers_neighbours::SKIN_USE`] of it (about 7 steps at 0.1 m/s, dt = 0.1 s,
-/// r_com = 1 m; measured faster than 0.25 and 0.4 on vicsek95_h_d_l_n).
-const SKIN_PER_R_COM: f64 = 0.15;
-
-/// Most candidate entries per agent the lists reserve room for (all agents up to this many).
-const MAX_CANDIDATES_PER_AGENT: usize = 256;
-
-/// Plugin instance: parameters plus the neighbour buffer sized at create.
+/// Plugin instance: parameters plus every per-step buffer, sized at create.
 pub struct Vicsek1995 {
     params: Params,
+    /// The code path of the sums and headings (the best the CPU offers unless a test forces one).
+    kernel: Kernel,
+    /// Agents sorted into cells of r_com each step (plain distances).
+    cells: Cells,
+    /// The sums by sorted slot.
+    scratch: kernel::Scratch,
+    /// Neighbour indices of one agent (minimum-image distances, all pairs).
     neighbours: Vec<u32>,
-    /// Agents bucketed by cells of r_com, so selection is not all-pairs.
-    grid: Grid2,
-    /// The neighbours of one agent found through the grid, drained in index order.
-    set: IndexSet,
-    /// Candidates within r_com + skin, the usual search (non-periodic distances).
-    lists: VerletLists,
-    /// Horizontal positions and velocities by agent index (structure of arrays for the sums).
-    px: Vec<f64>,
-    py: Vec<f64>,
-    vx: Vec<f64>,
-    vy: Vec<f64>,
+    /// By agent index: neighbour velocity sums (m/s), draws, headings, mean-velocity lengths.
+    mx: Vec<f64>,
+    my: Vec<f64>,
+    draws: Vec<f64>,
+    hx: Vec<f64>,
+    hy: Vec<f64>,
+    len: Vec<f64>,
 }
 
 impl SwarmAlgorithm for Vicsek1995 {
@@ -54,19 +61,19 @@ impl SwarmAlgorithm for Vicsek1995 {
     const PARAMS: &'static [ParamSpec] = &PARAMS;
 
     fn create(values: &[f64], capacity: Capacity) -> Result<Self, StepError> {
+        let n = capacity.max_agents;
         Ok(Self {
             params: Params::from_values(values)?,
-            neighbours: vec![0; capacity.max_agents],
-            grid: Grid2::with_capacity(capacity.max_agents),
-            set: IndexSet::with_capacity(capacity.max_agents),
-            lists: VerletLists::with_capacity(
-                capacity.max_agents,
-                capacity.max_agents * capacity.max_agents.min(MAX_CANDIDATES_PER_AGENT),
-            ),
-            px: vec![0.0; capacity.max_agents],
-            py: vec![0.0; capacity.max_agents],
-            vx: vec![0.0; capacity.max_agents],
-            vy: vec![0.0; capacity.max_agents],
+            kernel: Kernel::best(),
+            cells: Cells::with_capacity(n),
+            scratch: kernel::Scratch::with_capacity(n),
+            neighbours: vec![0; n],
+            mx: vec![0.0; n],
+            my: vec![0.0; n],
+            draws: vec![0.0; n],
+            hx: vec![0.0; n],
+            hy: vec![0.0; n],
+            len: vec![0.0; n],
         })
     }
 
@@ -77,72 +84,59 @@ impl SwarmAlgorithm for Vicsek1995 {
         out: &mut [UpperCommand],
     ) -> Result<(), StepError> {
         let agents = input.agents;
-        if agents.len() > self.neighbours.len() {
+        let n = agents.len();
+        if n > self.neighbours.len() {
             return Err(StepError::invalid_input(
                 "more agents than the capacity given at create",
             ));
         }
         let p = self.params;
-        let space = if p.periodic_neighbours {
-            Space::PLANAR.periodic_in(&input.env.arena)
-        } else {
-            Space::PLANAR
-        };
-        let n = agents.len();
-        let nf = n as f64;
-        let periodic = space.is_periodic();
-        for (j, a) in agents.iter().enumerate() {
-            self.px[j] = a.position_m[0];
-            self.py[j] = a.position_m[1];
-            self.vx[j] = a.velocity_mps[0];
-            self.vy[j] = a.velocity_mps[1];
-        }
         // d < r_com exactly as `sqrt(dx² + dy²) < r_com`, without the root.
         let bound_sq = squared_bound(p.r_com);
-        let listed = !periodic
-            && self.lists.refresh(
-                &self.px[..n],
-                &self.py[..n],
-                p.r_com,
-                SKIN_PER_R_COM * p.r_com,
-            );
-        if !periodic && !listed {
-            self.grid.rebuild(
-                agents.iter().map(|a| [a.position_m[0], a.position_m[1]]),
-                p.r_com,
+        if p.periodic_neighbours && Space::PLANAR.periodic_in(&input.env.arena).is_periodic() {
+            self.periodic_sums(input);
+        } else {
+            self.cells.rebuild(agents, p.r_com, self.kernel);
+            kernel::velocity_sums(
+                self.kernel,
+                &self.cells,
+                bound_sq,
+                &mut self.scratch,
+                &mut self.mx,
+                &mut self.my,
             );
         }
-        for (i, cmd) in out.iter_mut().enumerate().take(n) {
-            let a = &agents[i];
-            // Neighbours (self included) summed in ascending index order, as the original.
-            let (mx, my) = if listed {
-                self.listed_sum(i, bound_sq)
-            } else if periodic {
-                let k = metric(
-                    agents,
-                    a.position_m,
-                    &space,
-                    p.r_com,
-                    None,
-                    &mut self.neighbours,
-                );
-                let (mut mx, mut my) = (0.0, 0.0);
-                for &j in &self.neighbours[..k] {
-                    mx += self.vx[j as usize];
-                    my += self.vy[j as usize];
-                }
-                (mx, my)
-            } else {
-                self.grid_sum(i, p.r_com, bound_sq)
-            };
-            let noise_rad = (random.uniform() - 0.5) * p.eta;
-            let h = heading(mx / nf, my / nf, a.velocity_mps, noise_rad);
-            *cmd = UpperCommand {
-                mode: ControlMode::VELOCITY_HORIZONTAL,
-                position_m: [a.position_m[0], a.position_m[1], HEIGHT_M],
-                velocity_mps: [p.v_flock * h[0], p.v_flock * h[1], 0.0],
-                ..UpperCommand::default()
-            };
+        // One uniform per agent in index order (the original's rand(1, N)), also when eta = 0.
+        random.fill_uniform(&mut self.draws[..n]);
+        heading::headings(
+            self.kernel,
+            &heading::Inputs {
+                mx: &self.mx,
+                my: &self.my,
+                u: &self.draws[..n],
+                eta: p.eta,
+            },
+            &mut heading::Outputs {
+                hx: &mut self.hx,
+                hy: &mut self.hy,
+                len: &mut self.len,
+            },
+        );
+        let commands = Commands {
+            hx: &self.hx,
+            hy: &self.hy,
+            len: &self.len,
+            draws: &self.draws,
+            v_flock: p.v_flock,
+            eta: p.eta,
+        };
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU supports AVX-512F (checked in the guard).
+            Kernel::Avx512 if self.kernel.is_supported() => unsafe {
+                commands.write_avx512(agents, out)
+            },
+            _ => commands.write(agents, out),
         }
         Ok(())
     }
@@ -154,56 +148,83 @@ impl SwarmAlgorithm for Vicsek1995 {
 }
 
 impl Vicsek1995 {
-    /// Sum of the velocities of agent `i`'s candidates at `dx² + dy² < bound_sq`, ascending:
-    /// the range tests first (independent of each other, branch-free: each candidate is
-    /// written and kept by advancing the count), then the sum over the kept ones only, so the
-    /// serial chain of additions is as short as the neighbour count.
-    #[inline]
-    fn listed_sum(&mut self, i: usize, bound_sq: f64) -> (f64, f64) {
-        let (cx, cy) = (self.px[i], self.py[i]);
-        let (px, py, vx, vy) = (&self.px, &self.py, &self.vx, &self.vy);
-        let (mut mx, mut my) = (0.0, 0.0);
-        for &j in self.lists.candidates(i) {
-            let j = j as usize;
-            let (dx, dy) = (px[j] - cx, py[j] - cy);
-            let keep = 0u64.wrapping_sub(u64::from(dx * dx + dy * dy < bound_sq));
-            mx += f64::from_bits(vx[j].to_bits() & keep);
-            my += f64::from_bits(vy[j].to_bits() & keep);
+    /// Forces the code path of the sums and headings (for tests comparing them); false (and no
+    /// change) if this CPU cannot run it.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        let ok = kernel.is_supported();
+        if ok {
+            self.kernel = kernel;
         }
-        (mx, my)
+        ok
     }
 
-    /// The same sum through the grid (when the lists overflowed their room).
-    fn grid_sum(&mut self, i: usize, r_com: f64, bound_sq: f64) -> (f64, f64) {
-        self.grid
-            .insert_within([self.px[i], self.py[i]], r_com, bound_sq, &mut self.set);
-        let (vx, vy) = (&self.vx, &self.vy);
-        let (mut mx, mut my) = (0.0, 0.0);
-        self.set.drain(|j| {
-            mx += vx[j as usize];
-            my += vy[j as usize];
-        });
-        (mx, my)
+    /// The sums with minimum-image distances on the arena's periodic axes: all pairs, in
+    /// ascending index order.
+    fn periodic_sums(&mut self, input: &Input<'_>) {
+        let space = Space::PLANAR.periodic_in(&input.env.arena);
+        let agents = input.agents;
+        for (i, a) in agents.iter().enumerate() {
+            let k = metric(
+                agents,
+                a.position_m,
+                &space,
+                self.params.r_com,
+                None,
+                &mut self.neighbours,
+            );
+            let (mut mx, mut my) = (0.0, 0.0);
+            for &j in &self.neighbours[..k] {
+                mx += agents[j as usize].velocity_mps[0];
+                my += agents[j as usize].velocity_mps[1];
+            }
+            self.mx[i] = mx;
+            self.my[i] = my;
+        }
     }
 }
 
-/// The commanded unit heading (x, y) from the mean velocity (`mx`, `my`) (m/s, divided by N
-/// before normalising as the original, for its rounding), turned by `noise_rad`.
-///
-/// The original's `cos(atan2(y, x) + noise)`, `sin(…)` is the normalised mean rotated by the
-/// noise, computed so without the angle (and without any trigonometry when the noise is 0).
-/// When the neighbours' velocities cancel exactly the original's heading is NaN (the drone
-/// would hover on a fault); the agent keeps its own (`own_mps`) instead.
-fn heading(mx: f64, my: f64, own_mps: [f64; 3], noise_rad: f64) -> [f64; 2] {
-    let len = (mx * mx + my * my).sqrt();
-    if len > 0.0 {
-        let (ux, uy) = (mx / len, my / len);
-        if noise_rad == 0.0 {
-            return [ux, uy];
-        }
-        let (s, c) = noise_rad.sin_cos();
-        return [c * ux - s * uy, s * ux + c * uy];
+/// The per-agent results (by agent index) that make the commands.
+struct Commands<'a> {
+    hx: &'a [f64],
+    hy: &'a [f64],
+    len: &'a [f64],
+    draws: &'a [f64],
+    v_flock: f64,
+    eta: f64,
+}
+
+impl Commands<'_> {
+    /// [`Commands::write`] compiled for AVX-512 (wider stores of the commands' zero rows).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn write_avx512(&self, agents: &[AgentObservation], out: &mut [UpperCommand]) {
+        self.write(agents, out);
     }
+
+    /// Writes each agent's command: its heading at `v_flock`, or its own heading where the
+    /// neighbours' velocities cancel (length not > 0).
+    #[inline(always)]
+    fn write(&self, agents: &[AgentObservation], out: &mut [UpperCommand]) {
+        for (i, (cmd, a)) in out.iter_mut().zip(agents).enumerate() {
+            let h = if self.len[i] > 0.0 {
+                [self.hx[i], self.hy[i]]
+            } else {
+                own_heading(a.velocity_mps, (self.draws[i] - 0.5) * self.eta)
+            };
+            *cmd = UpperCommand {
+                mode: ControlMode::VELOCITY_HORIZONTAL,
+                position_m: [a.position_m[0], a.position_m[1], HEIGHT_M],
+                velocity_mps: [self.v_flock * h[0], self.v_flock * h[1], 0.0],
+                ..UpperCommand::default()
+            };
+        }
+    }
+}
+
+/// The heading when the neighbours' velocities cancel exactly (the original's would be NaN
+/// and the drone would hover on a fault): the agent's own (`own_mps`), turned by `noise_rad`.
+/// Rare, so std's trigonometry.
+fn own_heading(own_mps: [f64; 3], noise_rad: f64) -> [f64; 2] {
     let theta = own_mps[1].atan2(own_mps[0]) + noise_rad;
     [theta.cos(), theta.sin()]
 }
@@ -213,53 +234,184 @@ export_plugin!(Vicsek1995);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use coflyers_abi::{ArenaView, Env, RandomStream};
 
-    /// The candidate lists give the grid's neighbour sums bit for bit while agents drift and
-    /// wrap around a periodic box (dirty agents, rebuilds).
-    #[test]
-    fn listed_sums_equal_grid_sums_bit_for_bit() {
-        let n = 300;
-        let values = Params::default_values();
-        let mut v = Vicsek1995::create(
-            &values,
-            Capacity {
-                max_agents: n,
-                max_shills: 0,
-            },
-        )
-        .unwrap();
-        let mut s = 17u64;
-        let mut rnd = || {
-            s = s
+    /// A small LCG in [0, 1).
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let mut pos: Vec<[f64; 2]> = (0..n).map(|_| [rnd() * 10.0, rnd() * 10.0]).collect();
-        let vel: Vec<[f64; 2]> = (0..n).map(|_| [rnd() - 0.5, rnd() - 0.5]).collect();
-        let (r, bound_sq) = (1.0, squared_bound(1.0));
-        for step in 0..200 {
-            for j in 0..n {
-                v.px[j] = pos[j][0];
-                v.py[j] = pos[j][1];
-                v.vx[j] = vel[j][0];
-                v.vy[j] = vel[j][1];
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    impl RandomStream for Lcg {
+        fn uniform(&mut self) -> f64 {
+            self.next()
+        }
+        fn normal(&mut self) -> f64 {
+            0.0
+        }
+    }
+
+    fn swarm(n: usize, side_m: f64, seed: u64) -> Vec<AgentObservation> {
+        let mut r = Lcg(seed);
+        (0..n)
+            .map(|_| AgentObservation {
+                position_m: [r.next() * side_m, r.next() * side_m, 1.0],
+                velocity_mps: [r.next() - 0.5, r.next() - 0.5, 0.0],
+                ..Default::default()
+            })
+            .collect()
+    }
+
+    /// The indices an all-pairs search finds within `r_m` of agent `i` (itself included):
+    /// the definition, with the root.
+    fn oracle(agents: &[AgentObservation], i: usize, r_m: f64) -> Vec<u32> {
+        let p = agents[i].position_m;
+        (0..agents.len() as u32)
+            .filter(|&j| {
+                let q = agents[j as usize].position_m;
+                let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+                (dx * dx + dy * dy).sqrt() < r_m
+            })
+            .collect()
+    }
+
+    /// Every kernel the CPU offers sums exactly the all-pairs oracle's neighbours, and gives
+    /// the scalar path's sums bit for bit, on dense, sparse, clustered and degenerate swarms.
+    #[test]
+    fn kernels_sum_the_all_pairs_sets_bit_for_bit() {
+        let mut cases: Vec<(Vec<AgentObservation>, f64)> = vec![
+            (swarm(300, 10.0, 1), 1.0),
+            (swarm(300, 30.0, 2), 1.0),
+            (swarm(257, 10.0, 3), 2.5),
+            (swarm(64, 3.0, 4), 0.3),
+            (swarm(40, 10.0, 5), 1.0e4),
+            (swarm(33, 10.0, 6), 0.0),
+            (swarm(1, 10.0, 7), 1.0),
+            (Vec::new(), 1.0),
+        ];
+        // Points on a lattice of spacing exactly r (ties at the bound), far from the origin.
+        let lattice: Vec<AgentObservation> = (0..100)
+            .map(|k| AgentObservation {
+                position_m: [1e6 + (k % 10) as f64, -3e5 + (k / 10) as f64, 0.0],
+                velocity_mps: [k as f64 * 0.01, 0.1, 0.0],
+                ..Default::default()
+            })
+            .collect();
+        cases.push((lattice, 1.0));
+        // Non-finite and far-out positions among ordinary ones.
+        let mut odd = swarm(50, 10.0, 8);
+        odd[3].position_m[0] = f64::NAN;
+        odd[7].position_m[1] = f64::INFINITY;
+        odd[11].position_m = [1e300, -1e300, 0.0];
+        odd[12].position_m = odd[13].position_m;
+        cases.push((odd, 1.5));
+        for (agents, r_m) in &cases {
+            let n = agents.len();
+            let mut cells = Cells::with_capacity(n.max(1));
+            cells.rebuild(agents, *r_m, Kernel::Scalar);
+            let b = squared_bound(*r_m);
+            let mut sets = vec![Vec::new(); n];
+            kernel::kept(&cells, b, &mut sets);
+            for (i, set) in sets.iter_mut().enumerate() {
+                set.sort_unstable();
+                assert_eq!(*set, oracle(agents, i, *r_m), "n {n} r {r_m} agent {i}");
             }
-            let (xs, ys) = (&v.px[..n], &v.py[..n]);
-            assert!(v.lists.refresh(xs, ys, r, SKIN_PER_R_COM * r));
-            v.grid.rebuild(pos.iter().copied(), r);
-            for i in 0..n {
-                let a = v.listed_sum(i, bound_sq);
-                let b = v.grid_sum(i, r, bound_sq);
-                assert_eq!(
-                    (a.0.to_bits(), a.1.to_bits()),
-                    (b.0.to_bits(), b.1.to_bits()),
-                    "step {step} agent {i}"
-                );
+            let mut want = (vec![0.0; n], vec![0.0; n]);
+            let mut scratch = kernel::Scratch::with_capacity(n);
+            kernel::velocity_sums(
+                Kernel::Scalar,
+                &cells,
+                b,
+                &mut scratch,
+                &mut want.0,
+                &mut want.1,
+            );
+            for k in Kernel::available() {
+                let mut cells = Cells::with_capacity(n.max(1));
+                cells.rebuild(agents, *r_m, k);
+                let mut got = (vec![1.0; n], vec![1.0; n]);
+                kernel::velocity_sums(k, &cells, b, &mut scratch, &mut got.0, &mut got.1);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got.0), bits(&want.0), "{k:?} n {n} r {r_m}");
+                assert_eq!(bits(&got.1), bits(&want.1), "{k:?} n {n} r {r_m}");
             }
-            for (p, w) in pos.iter_mut().zip(&vel) {
-                p[0] = (p[0] + 0.03 * w[0]).rem_euclid(10.0);
-                p[1] = (p[1] + 0.03 * w[1]).rem_euclid(10.0);
+        }
+    }
+
+    /// Every kernel the CPU offers gives the same commands, bit for bit, over 300 steps of a
+    /// drifting swarm that wraps around a periodic 10 m box, with and without noise.
+    #[test]
+    fn every_kernel_gives_identical_commands_while_the_swarm_wraps() {
+        let kernels: Vec<Kernel> = Kernel::available().collect();
+        for eta in [0.0, 0.5] {
+            let n = 300;
+            let mut values = Params::default_values();
+            values[2] = eta;
+            let capacity = Capacity {
+                max_agents: n,
+                max_shills: 0,
+            };
+            let mut runs: Vec<_> = kernels
+                .iter()
+                .map(|&k| {
+                    let mut p = Vicsek1995::create(&values, capacity).unwrap();
+                    assert!(p.set_kernel(k));
+                    (p, swarm(n, 10.0, 11), Lcg(5))
+                })
+                .collect();
+            let env = Env {
+                arena: ArenaView {
+                    min_m: [0.0; 3],
+                    max_m: [10.0, 10.0, 2.0],
+                    walled_axes: 7,
+                    periodic_axes: 3,
+                },
+                shills: &[],
+                obstacles: &[],
+                faces: &[],
+                terrain: None,
+            };
+            let mut first = vec![UpperCommand::default(); n];
+            let mut out = vec![UpperCommand::default(); n];
+            for step in 0..300 {
+                for (r, (plugin, agents, stream)) in runs.iter_mut().enumerate() {
+                    let input = Input {
+                        time_s: step as f64 * 0.1,
+                        dt_s: 0.1,
+                        agents,
+                        env,
+                        lidar: None,
+                    };
+                    let mut random = RandomSource::lend(stream);
+                    plugin.step(&input, &mut random, &mut out).unwrap();
+                    if r == 0 {
+                        first.copy_from_slice(&out);
+                    } else {
+                        for (i, (a, b)) in out.iter().zip(&first).enumerate() {
+                            assert_eq!(
+                                a.rows().map(f64::to_bits),
+                                b.rows().map(f64::to_bits),
+                                "{:?} step {step} agent {i}",
+                                kernels[r]
+                            );
+                        }
+                    }
+                    // Fly 0.5 m/s along the command (wrapping at the box edges).
+                    for (a, c) in agents.iter_mut().zip(&out) {
+                        a.velocity_mps = c.velocity_mps;
+                        for k in 0..2 {
+                            a.position_m[k] =
+                                (a.position_m[k] + 5.0 * c.velocity_mps[k] * 0.1).rem_euclid(10.0);
+                        }
+                    }
+                }
             }
         }
     }

@@ -15,8 +15,8 @@ fn step_does_not_allocate() {
 }
 
 #[test]
-fn step_with_candidate_lists_does_not_allocate() {
-    // Plain distances (the candidate lists, rebuilt as agents drift and wrap).
+fn step_with_cell_sort_does_not_allocate() {
+    // Plain distances (the cells, sorted again every step as agents drift and wrap).
     assert_eq!(allocations_over_steps(0.0), 0);
 }
 
