@@ -100,8 +100,9 @@ impl UpperCommand {
         }
     }
 
-    /// True if every row is finite.
+    /// True if every row is finite (all 12 rows tested without early exit, so the test is
+    /// branch-free and vectorises).
     pub fn is_finite(&self) -> bool {
-        self.rows().iter().all(|x| x.is_finite())
+        self.rows().iter().fold(true, |ok, x| ok & x.is_finite())
     }
 }

@@ -5,6 +5,7 @@
 //! original CoFlyers prototype loop. The swarm algorithm is a plugin
 //! ([`coflyers_abi::host::PluginInstance`]), the same one the commander flies.
 
+mod commands;
 pub mod evaluation;
 pub mod import;
 pub mod map;
@@ -15,4 +16,5 @@ pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
+mod simd;
 pub mod world;

@@ -16,6 +16,7 @@ use crate::record::{Averages, MetricSeries, Scene, SceneTerrain, Trajectory};
 use crate::rng::SimRng;
 use crate::scenario::{ConfigError, Scenario};
 use crate::sensor::Lidar;
+use crate::simd::Simd;
 
 /// Why a world could not be built or stepped.
 #[derive(Debug, thiserror::Error)]
@@ -128,6 +129,8 @@ pub struct World {
     record_trajectory: bool,
     metrics: MetricSeries,
     faults: u64,
+    /// The kernel copy of the per-tick command check.
+    simd: Simd,
 }
 
 impl World {
@@ -222,8 +225,11 @@ impl World {
             record_trajectory: true,
             metrics,
             faults: 0,
+            simd: Simd::detect(),
         };
-        // t = 0, count = 1 (before the original's loop).
+        // t = 0, count = 1 (before the original's loop). One full observation, then the
+        // updates of what moves.
+        world.motion.observe(&mut world.truth);
         world.observe();
         let fault = world.upper_tick(0.0);
         world
@@ -234,14 +240,14 @@ impl World {
         Ok(world)
     }
 
+    /// The true observation, and the noisy one when there is noise (without noise the plugin
+    /// reads the truth itself: the copy would equal it, and zero noise draws nothing).
     fn observe(&mut self) {
-        self.motion.observe(&mut self.truth);
-        add_velocity_noise(
-            &self.truth,
-            self.scenario.noise.velocity_noise,
-            &mut self.rng,
-            &mut self.noisy,
-        );
+        self.motion.observe_update(&mut self.truth);
+        let std_mps = self.scenario.noise.velocity_noise;
+        if std_mps != 0.0 {
+            add_velocity_noise(&self.truth, std_mps, &mut self.rng, &mut self.noisy);
+        }
     }
 
     /// Lidar from the true poses (when on), swarm command from the noisy observation, then
@@ -254,10 +260,15 @@ impl World {
             l.view()
         });
         let random = RandomSource::lend(&mut self.rng);
+        let observed = if self.scenario.noise.velocity_noise != 0.0 {
+            &self.noisy
+        } else {
+            &self.truth
+        };
         let result = self.plugin.instance().step(
             time_s,
             self.upper_s,
-            &self.noisy,
+            observed,
             &env,
             lidar.as_ref(),
             random,
@@ -296,6 +307,9 @@ impl World {
 
     /// Replaces non-finite or unknown-mode commands by hover and reports the first one.
     fn check_commands(&mut self, time_s: f64) -> Option<WorldError> {
+        if crate::commands::all_valid(self.simd, &self.commands) {
+            return None;
+        }
         let mut first = None;
         for (c, a) in self.commands.iter_mut().zip(&self.truth) {
             let what = if !c.mode.is_known() {
@@ -337,19 +351,18 @@ impl World {
             self.observe();
             fault = self.upper_tick(t);
         } else if save {
-            self.motion.observe(&mut self.truth);
+            self.motion.observe_update(&mut self.truth);
         }
         if self.count.is_multiple_of(self.rate_bottom) {
             self.motion
                 .bottom_control(false, &self.commands, self.bottom_s);
         }
-        self.motion.step(self.dt_s);
-        self.map.update_dynamic(t, self.dt_s);
+        // The dynamics and the periodic wrap in one pass (the dynamic obstacles move
+        // independently of the agents, so their update may follow).
         let arena = self.map.arena;
-        if arena.periodic_axes != 0 {
-            self.motion
-                .wrap_periodic(arena.min_m, arena.max_m, arena.periodic_axes);
-        }
+        self.motion
+            .step_wrapped(self.dt_s, arena.min_m, arena.max_m, arena.periodic_axes);
+        self.map.update_dynamic(t, self.dt_s);
         if save {
             // The pre-update observation, labelled with the time of the state it holds.
             self.trajectory

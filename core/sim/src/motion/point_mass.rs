@@ -27,7 +27,7 @@ pub struct PointMassSwarm {
 }
 
 /// Scales `v` down to norm `max` if it is longer (3-D).
-#[inline]
+#[inline(always)]
 pub(crate) fn cap_norm(v: V3, max: f64) -> V3 {
     let n = norm(v);
     if n > max { scale(v, max / n) } else { v }

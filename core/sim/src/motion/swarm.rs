@@ -15,7 +15,9 @@ use crate::math::V3;
 #[derive(Clone, Debug)]
 pub enum MotionSwarm {
     PointMass(PointMassSwarm),
-    PointMassRotation(PointMassRotationSwarm),
+    /// Boxed: its coordinate and double-buffered velocity arrays make it several times the
+    /// point mass's size.
+    PointMassRotation(Box<PointMassRotationSwarm>),
     /// Boxed: much larger than the point models (lane-group constants and buffers).
     Quadcopter(Box<QuadcopterSwarm>),
 }
@@ -51,11 +53,11 @@ impl MotionSwarm {
                 velocities_mps,
             )),
             MotionModelKind::PointMassRotation => {
-                Self::PointMassRotation(PointMassRotationSwarm::new(
+                Self::PointMassRotation(Box::new(PointMassRotationSwarm::new(
                     &params.point_mass_rotation,
                     positions_m,
                     velocities_mps,
-                ))
+                )))
             }
             MotionModelKind::Quadcopter => Self::Quadcopter(Box::new(QuadcopterSwarm::new(
                 &params.quadcopter,
@@ -97,6 +99,19 @@ impl MotionSwarm {
         each!(self, m => m.observe(out))
     }
 
+    /// [`Self::observe`] into `out` that holds an observation of this swarm already (from
+    /// `observe` or this, untouched since): rewrites only what the model can change
+    /// (point_mass_rotation: positions and velocities; acceleration and attitude stay 0).
+    ///
+    /// # Panics
+    /// If `out.len() != n_agents()`.
+    pub fn observe_update(&self, out: &mut [AgentObservation]) {
+        match self {
+            Self::PointMassRotation(m) => m.observe_kinematics(out),
+            _ => self.observe(out),
+        }
+    }
+
     /// Runs the bottom controllers on the true states and stores each agent's bottom command;
     /// `period_s` is the bottom sample time (the PID step, and pmr's turn budget
     /// theta_max·period). `reset` is the original's t = 0 call (resets the quadcopter PIDs).
@@ -128,7 +143,23 @@ impl MotionSwarm {
             return;
         }
         let wrap = |x: &mut [f64; 3]| wrap_once(x, min_m, max_m, axes_mask);
-        each!(self, m => m.for_each_position(wrap))
+        match self {
+            Self::PointMass(m) => m.for_each_position(wrap),
+            Self::PointMassRotation(m) => m.wrap_periodic(min_m, max_m, axes_mask),
+            Self::Quadcopter(m) => m.for_each_position(wrap),
+        }
+    }
+
+    /// [`Self::step`] then [`Self::wrap_periodic`] (fused in one pass for
+    /// point_mass_rotation).
+    pub fn step_wrapped(&mut self, dt_s: f64, min_m: V3, max_m: V3, axes_mask: u32) {
+        match self {
+            Self::PointMassRotation(m) => m.step_wrapped(dt_s, min_m, max_m, axes_mask & 0b111),
+            _ => {
+                self.step(dt_s);
+                self.wrap_periodic(min_m, max_m, axes_mask);
+            }
+        }
     }
 
     /// The full internal state of agent `i` in the original's row order (6 rows: x y z vx vy vz;
