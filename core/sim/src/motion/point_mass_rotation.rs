@@ -64,15 +64,8 @@ impl PointMassRotationSwarm {
     /// Writes position, velocity, zero acceleration (dstates rows 4–6 are always 0) and zero
     /// attitude.
     pub fn observe(&self, out: &mut [AgentObservation]) {
-        assert_eq!(out.len(), self.n_agents(), "one observation slot per agent");
-        let n = out.len();
-        let [x, y, z] = &self.position_m;
-        let (x, y, z) = (&x[..n], &y[..n], &z[..n]);
-        let [vx, vy, vz] = &self.buf_mps[self.vel];
-        let (vx, vy, vz) = (&vx[..n], &vy[..n], &vz[..n]);
-        for (i, o) in out.iter_mut().enumerate() {
-            o.position_m = [x[i], y[i], z[i]];
-            o.velocity_mps = [vx[i], vy[i], vz[i]];
+        self.observe_kinematics(out);
+        for o in out.iter_mut() {
             o.acceleration_mps2 = [0.0; 3];
             o.attitude_rad = [0.0; 3];
         }
