@@ -26,6 +26,7 @@ impl Aabb {
     }
 
     /// The smallest box containing `self` and the point `p`.
+    #[inline]
     pub fn grown_to(self, p: V3) -> Aabb {
         Aabb {
             min_m: [0, 1, 2].map(|k| self.min_m[k].min(p[k])),
@@ -34,6 +35,7 @@ impl Aabb {
     }
 
     /// The smallest box containing both boxes.
+    #[inline]
     pub fn union(self, o: Aabb) -> Aabb {
         self.grown_to(o.min_m).grown_to(o.max_m)
     }
