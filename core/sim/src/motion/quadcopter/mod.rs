@@ -17,6 +17,7 @@ use super::masks::BottomMask;
 use super::params::QuadcopterParams;
 use super::pid::PidClock;
 use crate::math::V3;
+use crate::simd::Simd;
 use control::{ControlInput, ControlMemory, Controller};
 use dynamics::{Body, Plant};
 
@@ -49,7 +50,7 @@ pub struct QuadcopterSwarm {
     inputs_from: Vec<UpperCommand>,
     inputs_built: bool,
     /// Which build of the lane code runs.
-    kernel: Kernel,
+    kernel: Simd,
 }
 
 impl QuadcopterSwarm {
@@ -95,7 +96,7 @@ impl QuadcopterSwarm {
             inputs,
             inputs_from: vec![UpperCommand::default(); n],
             inputs_built: false,
-            kernel: Kernel::detect(),
+            kernel: Simd::detect(),
         }
     }
 
@@ -141,12 +142,12 @@ impl QuadcopterSwarm {
         let ctl = &self.controller;
         for (grp, inp) in self.groups.iter_mut().zip(&self.inputs) {
             match self.kernel {
-                Kernel::Portable => control_group(ctl, grp, reset, &clock, inp),
-                // SAFETY: `Kernel::detect` picks these only when the CPU has the feature.
+                Simd::Scalar => control_group(ctl, grp, reset, &clock, inp),
+                // SAFETY: `Simd::detect` picks these only when the CPU has the feature.
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx2 => unsafe { control_group_avx2(ctl, grp, reset, &clock, inp) },
+                Simd::Avx2 => unsafe { control_group_avx2(ctl, grp, reset, &clock, inp) },
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx512 => unsafe { control_group_avx512(ctl, grp, reset, &clock, inp) },
+                Simd::Avx512 => unsafe { control_group_avx512(ctl, grp, reset, &clock, inp) },
             }
         }
     }
@@ -192,12 +193,12 @@ impl QuadcopterSwarm {
         let plant = &self.plant;
         for g in &mut self.groups {
             match self.kernel {
-                Kernel::Portable => step_group(plant, g, dt_s),
-                // SAFETY: `Kernel::detect` picks these only when the CPU has the feature.
+                Simd::Scalar => step_group(plant, g, dt_s),
+                // SAFETY: `Simd::detect` picks these only when the CPU has the feature.
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx2 => unsafe { step_group_avx2(plant, g, dt_s) },
+                Simd::Avx2 => unsafe { step_group_avx2(plant, g, dt_s) },
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx512 => unsafe { step_group_avx512(plant, g, dt_s) },
+                Simd::Avx512 => unsafe { step_group_avx512(plant, g, dt_s) },
             }
         }
     }
@@ -234,52 +235,9 @@ impl QuadcopterSwarm {
 
     /// Runs another build of the lane code (tests compare them).
     #[cfg(test)]
-    fn with_kernel(mut self, kernel: Kernel) -> Self {
+    fn with_kernel(mut self, kernel: Simd) -> Self {
         self.kernel = kernel;
         self
-    }
-}
-
-/// A build of the lane code.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kernel {
-    /// Baseline instructions (SSE2 on x86-64).
-    Portable,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Kernel {
-    /// The fastest build this CPU runs.
-    fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Self::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Self::Avx2;
-            }
-        }
-        Self::Portable
-    }
-
-    /// Every build this CPU runs.
-    #[cfg(test)]
-    fn available() -> Vec<Self> {
-        let mut k = vec![Self::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                k.push(Self::Avx2);
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                k.push(Self::Avx512);
-            }
-        }
-        k
     }
 }
 
@@ -363,7 +321,7 @@ mod tests {
                 ..UpperCommand::default()
             })
             .collect();
-        let fly = |kernel: Kernel| {
+        let fly = |kernel: Simd| {
             let mut m = QuadcopterSwarm::new(&p, &pos, &vel).with_kernel(kernel);
             for s in 0..3000 {
                 m.bottom_control(s == 0, &cmds, 0.0025);
@@ -371,13 +329,13 @@ mod tests {
             }
             m
         };
-        let reference = fly(Kernel::Portable);
+        let reference = fly(Simd::Scalar);
         let mut rows = [0.0; 17];
         for i in 0..n {
             reference.state_rows(i, &mut rows);
             assert!(rows.iter().all(|x| x.is_finite()), "{rows:?}");
         }
-        let kernels = Kernel::available();
+        let kernels = Simd::available();
         eprintln!("builds compared: {kernels:?}");
         for k in kernels {
             let m = fly(k);
