@@ -65,6 +65,10 @@ pub struct FlyArgs {
     /// Flight log path (default runs/flight-<UTC time>.cflog).
     #[arg(long)]
     pub log: Option<PathBuf>,
+    /// Size limit of the flight log, MB: past it, ticks are no longer recorded (events still
+    /// are); the flight goes on and replay reproduces it up to the last recorded tick.
+    #[arg(long, value_name = "MB")]
+    pub log_max_mb: Option<u64>,
     /// Control socket path (default from the fleet file's `[commander] name`).
     #[arg(long)]
     pub socket: Option<PathBuf>,
@@ -235,6 +239,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
     };
     let (producer, events, writer) =
         FlightLog::create(&log_path, &header, 256).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(mb) = args.log_max_mb {
+        writer.set_size_limit(mb.saturating_mul(1_000_000));
+    }
 
     let commander = Commander::new(
         config.clone(),
@@ -288,7 +295,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
     if !args.quiet {
         eprintln!(
             "commander: {} ticks, {} overruns, lateness p50/p99/max {:.0}/{:.0}/{:.0} µs, \
-             tick p99 {:.0} µs, {} faults, {} reverts; log {} ({} ticks, {} events, {} dropped)",
+             tick p99 {:.0} µs, {} faults, {} reverts; log {} ({} ticks, {} events, {} dropped, \
+             {} over the size limit)",
             report.ticks,
             report.overruns,
             report.lateness.p50_us,
@@ -300,7 +308,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
             log_path.display(),
             summary.ticks,
             summary.events,
-            summary.dropped
+            summary.dropped,
+            summary.over_limit
         );
     }
     println!("{}", serde_json::to_string(&report)?);

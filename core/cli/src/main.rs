@@ -15,6 +15,7 @@ mod plugins;
 mod registry;
 mod replay;
 mod sim;
+mod soak;
 mod tune;
 
 use clap::{Parser, Subcommand};
@@ -53,6 +54,9 @@ enum Command {
     Bridge(bridge::BridgeArgs),
     /// Commander timing: loop lateness against thread::sleep, pose-to-command latency per transport.
     BenchRt(bench_rt::BenchRtArgs),
+    /// A long flight of virtual drones with plugin swaps and parameter changes: missed
+    /// deadlines, lateness, memory growth, log size, and a replay with 0 mismatches.
+    Soak(soak::SoakArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -70,6 +74,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(a) => replay::run(a),
         Command::BenchRt(a) => bench_rt::run(a),
         Command::Bridge(a) => bridge::run(a),
+        Command::Soak(a) => soak::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

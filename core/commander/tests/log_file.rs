@@ -340,6 +340,37 @@ fn a_full_ring_drops_and_counts_instead_of_blocking() {
 }
 
 #[test]
+fn a_size_limit_ends_the_file_at_the_last_tick_that_fits() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.cflog");
+    let unlimited = write_log(&full, 400, &[]);
+    let per_tick =
+        (unlimited.bytes - write_log(&dir.path().join("empty.cflog"), 0, &[]).bytes) / 400;
+    let path = dir.path().join("limited.cflog");
+    let (mut p, ev, w) = FlightLog::create(&path, &header(), 16).unwrap();
+    // Room for the header and 100.5 ticks: 100 fit, the rest are counted.
+    let limit = unlimited.bytes - 400 * per_tick + 100 * per_tick + per_tick / 2;
+    w.set_size_limit(limit);
+    for t in 0..400 {
+        push(&mut p, t);
+    }
+    assert!(ev.log(sample_events()[1].clone()));
+    let s = w.finish().unwrap();
+    assert_eq!((s.ticks, s.over_limit, s.events), (100, 300, 1));
+    let size = std::fs::metadata(&path).unwrap().len();
+    assert_eq!(s.bytes, size);
+    assert!(
+        size <= limit + 64,
+        "events past the limit are small: {size} vs {limit}"
+    );
+    let (ticks, events, torn, good) = read_all(&path);
+    assert_eq!(ticks, (0..100).collect::<Vec<_>>());
+    assert_eq!(events.len(), 1);
+    assert!(!torn);
+    assert_eq!(good, size);
+}
+
+#[test]
 fn push_does_not_allocate() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("alloc.cflog");

@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -55,6 +55,9 @@ pub struct LogSummary {
     pub dropped: u64,
     /// File size in bytes.
     pub bytes: u64,
+    /// Tick records not written because the file had reached its size limit
+    /// ([`WriterHandle::set_size_limit`]).
+    pub over_limit: u64,
 }
 
 /// Owns the writer thread; [`WriterHandle::finish`] stops it. Dropping it also stops the
@@ -62,6 +65,7 @@ pub struct LogSummary {
 pub struct WriterHandle {
     path: PathBuf,
     stop: Arc<AtomicBool>,
+    limit_bytes: Arc<AtomicU64>,
     thread: Option<JoinHandle<Result<LogSummary, LogError>>>,
 }
 
@@ -98,7 +102,9 @@ impl FlightLog {
         let (producer, consumer) = log_ring(ring_slots);
         let (tx, rx) = mpsc::channel();
         let stop = Arc::new(AtomicBool::new(false));
+        let limit_bytes = Arc::new(AtomicU64::new(u64::MAX));
         let writer = Writer {
+            limit_bytes: limit_bytes.clone(),
             path: path.to_path_buf(),
             out,
             consumer,
@@ -122,6 +128,7 @@ impl FlightLog {
             WriterHandle {
                 path: path.to_path_buf(),
                 stop,
+                limit_bytes,
                 thread: Some(thread),
             },
         ))
@@ -132,6 +139,14 @@ impl WriterHandle {
     /// The log file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Caps the file at about `bytes`: once a tick frame would take the file past it, tick
+    /// records are counted ([`LogSummary::over_limit`]) instead of written, so the file ends
+    /// cleanly at the last tick that fitted and `coflyers replay` reproduces the flight up to
+    /// there. Events (swaps, parameter changes, operator commands) are small and still written.
+    pub fn set_size_limit(&self, bytes: u64) {
+        self.limit_bytes.store(bytes, Ordering::Relaxed);
     }
 
     /// Writes everything still queued, flushes, fsyncs and stops the writer.
@@ -168,6 +183,8 @@ struct Writer {
     consumer: LogConsumer,
     events: Receiver<LogEvent>,
     stop: Arc<AtomicBool>,
+    /// Size limit of the file, bytes (`u64::MAX`: none).
+    limit_bytes: Arc<AtomicU64>,
     summary: LogSummary,
     /// First write error; later frames are drained and discarded.
     error: Option<LogError>,
@@ -222,11 +239,24 @@ impl Writer {
             error,
             summary,
             path,
+            limit_bytes,
             ..
         } = self;
+        let limit = limit_bytes.load(Ordering::Relaxed);
         let popped = consumer.pop_with(|rec| {
-            if error.is_none() {
-                match write_frame(out, KIND_TICK, tick_payload(rec)) {
+            let payload = tick_payload(rec);
+            let frame = super::file::FRAME_HEADER_BYTES as u64 + payload.len() as u64;
+            if summary.over_limit > 0 || summary.bytes.saturating_add(frame) > limit {
+                if summary.over_limit == 0 {
+                    eprintln!(
+                        "flight log {}: size limit of {limit} bytes reached at tick {}: later ticks are not recorded",
+                        path.display(),
+                        rec.tick
+                    );
+                }
+                summary.over_limit += 1;
+            } else if error.is_none() {
+                match write_frame(out, KIND_TICK, payload) {
                     Ok(n) => {
                         summary.ticks += 1;
                         summary.bytes += n;
