@@ -343,13 +343,13 @@ fn a_full_ring_drops_and_counts_instead_of_blocking() {
 fn a_size_limit_ends_the_file_at_the_last_tick_that_fits() {
     let dir = tempfile::tempdir().unwrap();
     let full = dir.path().join("full.cflog");
-    let unlimited = write_log(&full, 400, &[]);
-    let per_tick =
-        (unlimited.bytes - write_log(&dir.path().join("empty.cflog"), 0, &[]).bytes) / 400;
+    write_log(&full, 400, &[]);
+    // offsets[k]: the file size after k tick frames (their sizes differ).
+    let offsets = frame_offsets(&full);
     let path = dir.path().join("limited.cflog");
     let (mut p, ev, w) = FlightLog::create(&path, &header(), 16).unwrap();
-    // Room for the header and 100.5 ticks: 100 fit, the rest are counted.
-    let limit = unlimited.bytes - 400 * per_tick + 100 * per_tick + per_tick / 2;
+    // Room for 100 ticks and half of the 101st: 100 fit, the rest are counted.
+    let limit = (offsets[100] + offsets[101]) / 2;
     w.set_size_limit(limit);
     for t in 0..400 {
         push(&mut p, t);
