@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use coflyers_commander::control::ControlClient;
-use coflyers_commander::control::api::PluginRequest;
+use coflyers_commander::control::api::{Drones, FlightCommand, PluginRequest};
 use serde::Serialize;
 
 use crate::interrupt;
@@ -180,7 +180,7 @@ fn write_fleet(dir: &Path, args: &SoakArgs, tag: &str) -> Result<PathBuf> {
     let text = format!(
         "# Written by `coflyers soak`.\n[commander]\nname = \"{tag}\"\n\n[[fleet]]\nname = \"{tag}\"\n\
          bridge = \"sim\"\nlink = \"iceoryx2\"\ndrones = \"0-{last}\"\n\n[fleet.bridge_options]\n\
-         scenario = {scenario:?}\nset = [\"number={n}\"]\nrate_hz = 100\nairborne = true\n",
+         scenario = {scenario:?}\nset = [\"number={n}\"]\nrate_hz = 100\n",
         last = args.drones - 1,
         n = args.drones,
         scenario = scenario.display().to_string(),
@@ -207,6 +207,54 @@ fn connect(socket: &Path, fly: &mut Child2) -> Result<ControlClient> {
     }
 }
 
+/// Takes every drone off and hands them to the algorithm once all report `flying` (bounded).
+fn take_off(client: &mut ControlClient, fly: &mut Child2) -> Result<()> {
+    let end = Instant::now() + Duration::from_secs(60);
+    // A drone the commander has not heard from yet cannot take off: wait for every pose.
+    loop {
+        let status = client.status()?;
+        if !status.drones.is_empty()
+            && status
+                .drones
+                .iter()
+                .all(|d| d.pose_age_s.is_some() && !d.lost)
+        {
+            break;
+        }
+        if fly.exited()?.is_some() {
+            return Err(fly.fail("exited before every drone reported"));
+        }
+        if Instant::now() > end || interrupt::requested() {
+            bail!("not every drone reported a pose within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    client.flight(FlightCommand::Takeoff, &Drones::All)?;
+    loop {
+        let status = client.status()?;
+        // Takeoff ends in hover once the drone reached its height.
+        let flying = |d: &&coflyers_commander::control::api::DroneStatus| d.mode == "hover";
+        if !status.drones.is_empty() && status.drones.iter().all(|d| flying(&d)) {
+            break;
+        }
+        if fly.exited()?.is_some() {
+            return Err(fly.fail("exited during the takeoff"));
+        }
+        if Instant::now() > end || interrupt::requested() {
+            let waiting: Vec<u32> = status
+                .drones
+                .iter()
+                .filter(|d| !flying(d))
+                .map(|d| d.id)
+                .collect();
+            bail!("drones {waiting:?} did not take off within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    client.flight(FlightCommand::Algorithm, &Drones::All)?;
+    Ok(())
+}
+
 /// Counts of the control actions done during the flight.
 #[derive(Default)]
 struct Churn {
@@ -218,25 +266,21 @@ struct Churn {
 impl Churn {
     /// Action `k`: even ones swap the plugin (a fresh instance with new parameters), odd ones
     /// change a parameter of the running one.
-    fn act(&mut self, client: &mut ControlClient, plugin: &str, k: u32) {
+    fn act(&mut self, client: &mut ControlClient, plugin: &str, k: u32) -> Result<()> {
         let v_flock = if k % 4 < 2 { 0.35 } else { 0.25 };
-        let result = if k % 2 == 0 {
+        if k.is_multiple_of(2) {
             self.swaps += 1;
-            client
-                .swap(&PluginRequest {
-                    plugin: plugin.to_string(),
-                    params: vec![("v_flock".into(), v_flock)],
-                    handover: false,
-                })
-                .map(|_| ())
+            let request = PluginRequest {
+                plugin: plugin.to_string(),
+                params: vec![("v_flock".into(), v_flock)],
+                handover: false,
+            };
+            client.swap(&request)?;
         } else {
             self.param_changes += 1;
-            client.set_params(&[("v_flock".into(), v_flock)])
-        };
-        if let Err(e) = result {
-            self.errors += 1;
-            eprintln!("soak: control action {k} failed: {e}");
+            client.set_params(&[("v_flock".into(), v_flock)])?;
         }
+        Ok(())
     }
 }
 
@@ -254,6 +298,7 @@ fn fly_and_sample(
     socket: &Path,
 ) -> Result<Flight> {
     let mut client = connect(socket, fly)?;
+    take_off(&mut client, fly)?;
     let plugin = client.status()?.plugin;
     let start = Instant::now();
     let mut flight = Flight {
@@ -281,7 +326,14 @@ fn fly_and_sample(
             next_sample += 1.0;
         }
         if t >= next_churn && t + 1.0 < args.duration_s {
-            flight.churn.act(&mut client, &plugin, k);
+            if let Err(e) = flight.churn.act(&mut client, &plugin, k) {
+                // The commander ending its flight (--duration-s) is not a control error.
+                if fly.exited()?.is_some() {
+                    return Ok(flight);
+                }
+                flight.churn.errors += 1;
+                eprintln!("soak: control action {k} failed: {e}");
+            }
             k += 1;
             next_churn += args.churn_every_s;
         }
@@ -405,7 +457,6 @@ pub fn run(args: SoakArgs) -> Result<()> {
         number,
         "--rate-hz".into(),
         args.rate_hz.to_string(),
-        "--airborne".into(),
         "--duration-s".into(),
         args.duration_s.to_string(),
         "--log".into(),
