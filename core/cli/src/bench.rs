@@ -263,7 +263,7 @@ mod maps {
     use super::{BenchArgs, set, time_scenario};
 
     /// The original canyon image, used instead of the built-in canyon when present.
-    const CANYON_PNG: &str = "../shared/coflyers/terrain/canyon_snow_sub.png";
+    const CANYON_PNG: &str = "tests/data/coflyers/terrain/canyon_snow_sub.png";
 
     /// Agents per query set.
     const AGENTS: usize = 64;

@@ -34,7 +34,7 @@ pub struct ImportArgs {
 }
 
 /// `to` relative to the directory `from`, both made absolute and normalised lexically (so a
-/// symlinked checkout or shared/ gives the same text); `to` itself if they share no root.
+/// symlinked checkout gives the same text); `to` itself if they share no root.
 pub fn relative(from: &Path, to: &Path) -> PathBuf {
     let abs = |p: &Path| -> PathBuf {
         let p = if p.is_absolute() {
@@ -179,7 +179,7 @@ mod tests {
     use super::*;
 
     fn shared() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/coflyers")
+        coflyers_tests::data("coflyers")
     }
 
     fn configs() -> PathBuf {
@@ -234,7 +234,7 @@ mod tests {
 
     /// The shipped `configs/imported/*.toml` are what the importer writes today, with the
     /// options of `coflyers import XML -o configs/imported/<name>.toml` (run from the
-    /// repository root, shared/ beside it).
+    /// repository root).
     #[test]
     fn shipped_imported_configs_are_up_to_date() {
         let mut count = 0;

@@ -27,11 +27,7 @@ fn root() -> PathBuf {
 }
 
 fn xml(name: &str) -> PathBuf {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/coflyers/xml"
-    ))
-    .join(name)
+    coflyers_tests::data("coflyers/xml").join(name)
 }
 
 /// Hand-written plugin keys with no counterpart in the original.

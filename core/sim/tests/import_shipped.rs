@@ -1,4 +1,4 @@
-//! Importing the 12 shipped CoFlyers XML files (`../shared/coflyers/xml`): each imports, the
+//! Importing the 12 shipped CoFlyers XML files (`tests/data/coflyers/xml`): each imports, the
 //! TOML loads with our scenario loader, and the facts the spec gives for each file hold.
 
 use std::path::{Path, PathBuf};
@@ -9,11 +9,7 @@ use coflyers_sim::rng::SimRng;
 use coflyers_sim::scenario::{InitialPositions, RngKind, load_str};
 
 fn xml(name: &str) -> PathBuf {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/coflyers/xml"
-    ))
-    .join(name)
+    coflyers_tests::data("coflyers/xml").join(name)
 }
 
 fn import(name: &str) -> Imported {

@@ -17,7 +17,7 @@ use coflyers_testkit::{CountingAllocator, SplitMix64, allocations};
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 fn stl_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/coflyers/stl")
+    coflyers_tests::data("coflyers/stl")
 }
 
 fn stl(name: &str) -> PathBuf {

@@ -1,5 +1,5 @@
 //! The motion models against the original: the first 200 quadcopter steps of the default
-//! scenario (`../shared/reference/vasarhelyi_default_trace_*.csv`) and hand-computed single
+//! scenario (`tests/data/reference/vasarhelyi_default_trace_*.csv`) and hand-computed single
 //! steps of the two point models.
 
 use std::path::PathBuf;
@@ -15,9 +15,7 @@ const N_DRONES: usize = 64;
 const N_STEPS: usize = 200;
 
 fn reference(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference")
-        .join(name)
+    coflyers_tests::data("reference").join(name)
 }
 
 /// A numeric CSV: header names and rows.

@@ -7,10 +7,7 @@ use coflyers_sim::map::{Map, generate_shills};
 use coflyers_sim::scenario::MapParams;
 
 fn reference(name: &str) -> String {
-    let path = format!(
-        "{}/../../../shared/reference/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let path = coflyers_tests::data(format!("reference/{name}")).display().to_string();
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 

@@ -12,8 +12,7 @@ fn default_scenario() -> Scenario {
 
 /// Columns x, y, z of the original's t = 0 observation.
 fn reference_positions() -> Vec<[f64; 3]> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference/vasarhelyi_default_initial_states.csv");
+    let path = coflyers_tests::data("reference/vasarhelyi_default_initial_states.csv");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -10,7 +10,8 @@ fn the_moving_cube_moves_in_the_world() {
     let root = format!("{}/../..", env!("CARGO_MANIFEST_DIR"));
     let mut text = std::fs::read_to_string(format!("{root}/configs/vasarhelyi.toml")).unwrap();
     text.push_str(&format!(
-        "\n[[map.model]]\nstl = \"{root}/../shared/coflyers/stl/cube.stl\"\nposition_m = [0, 0, 1]\nscale = [1, 1, 1]\nstatic = false\nid = 1\n"
+        "\n[[map.model]]\nstl = \"{}\"\nposition_m = [0, 0, 1]\nscale = [1, 1, 1]\nstatic = false\nid = 1\n",
+        coflyers_tests::data("coflyers/stl/cube.stl").display()
     ));
     let ov = [
         Override::parse("time_max=2").unwrap(),

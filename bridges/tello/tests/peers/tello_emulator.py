@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Tello EDU emulator for the bridge tests: one process, N Tellos, standard library only.
 
-Written from the public Tello SDK 2.0 / 3.0 user guides (facts collected in
-shared/spec/protocol.md section 8), not from any Tello implementation.
+Written from the public Tello SDK 2.0 / 3.0 user guides, not from any Tello
+implementation.
 
 CLI
   --tello IP[:PORT]        one per Tello (repeatable); each binds its own address; port 8889
