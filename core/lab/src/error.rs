@@ -33,10 +33,8 @@ pub enum LabError {
         #[source]
         source: mcap::McapError,
     },
-    /// No font could be loaded to render plot text.
-    #[error(
-        "no usable font for plot text ({0}); install fontconfig and a TrueType font (e.g. fonts-dejavu-core)"
-    )]
+    /// The embedded plot font could not be loaded or renders nothing.
+    #[error("the embedded plot font is unusable: {0}")]
     Font(String),
     /// Drawing or encoding a plot failed.
     #[error("{}: plot: {message}", path.display())]

@@ -7,7 +7,7 @@
 
 use coflyers_abi::UpperCommand;
 
-use crate::simd::{Simd, multiversion};
+use coflyers_fastmath::{Simd, multiversion};
 
 /// 64-bit words per command: the mode and reserved `u32`s, then the 12 rows.
 const WORDS: usize = 13;

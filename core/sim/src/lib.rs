@@ -16,5 +16,4 @@ pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
-mod simd;
 pub mod world;

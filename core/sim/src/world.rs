@@ -16,7 +16,7 @@ use crate::record::{Averages, MetricSeries, Scene, SceneTerrain, Trajectory};
 use crate::rng::SimRng;
 use crate::scenario::{ConfigError, Scenario};
 use crate::sensor::Lidar;
-use crate::simd::Simd;
+use coflyers_fastmath::Simd;
 
 /// Why a world could not be built or stepped.
 #[derive(Debug, thiserror::Error)]

@@ -138,10 +138,11 @@ fn check_but(config: &str, xml_name: &str, skip: &[&str]) {
             "{config}: agent {k} starts at {p:?} by hand, {q:?} imported"
         );
     }
-    // The hand-written extras are the plugin's defaults (0), as the original behaves.
+    // The hand-written extras are the plugin's defaults (0), or the original's rules (1).
     for o in ONLY_OURS {
         if let Some(v) = hand.swarm[&hand.swarm_algorithm_type].get(o) {
-            assert_eq!(*v, 0.0, "{config}: {o}");
+            let original_rules = o == "compat_original" && *v == 1.0;
+            assert!(*v == 0.0 || original_rules, "{config}: {o} = {v}");
         }
     }
 }

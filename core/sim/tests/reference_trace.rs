@@ -11,7 +11,9 @@ fn root() -> String {
 }
 
 fn csv_rows(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let path = coflyers_tests::data(format!("reference/{name}")).display().to_string();
+    let path = coflyers_tests::data(format!("reference/{name}"))
+        .display()
+        .to_string();
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut lines = text.lines();
     let header = lines

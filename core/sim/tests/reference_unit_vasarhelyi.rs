@@ -7,7 +7,9 @@ use coflyers_sim::map::{Map, generate_shills};
 use coflyers_sim::scenario::MapParams;
 
 fn reference(name: &str) -> String {
-    let path = coflyers_tests::data(format!("reference/{name}")).display().to_string();
+    let path = coflyers_tests::data(format!("reference/{name}"))
+        .display()
+        .to_string();
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 

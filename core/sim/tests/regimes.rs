@@ -1,5 +1,6 @@
-//! (b) Every shipped Vicsek and Couzin scenario, flown shortened from its own seed, lands in the
-//! regime its name promises (means over the settled part of the flight).
+//! (b) Every shipped Vicsek and Couzin scenario, flown shortened from its own seed and with its
+//! own rules, lands in the regime its name promises (means over the settled part of the flight;
+//! for Couzin both the polarisation p_group and the angular momentum m_group).
 
 mod flights;
 
@@ -9,40 +10,35 @@ use coflyers_sim::scenario::Override;
 const COUZIN_S: f64 = 150.0;
 const COUZIN_SETTLED_S: f64 = 100.0;
 
-fn couzin(config: &str, compat: f64) -> (f64, f64) {
-    let overrides = [
-        Override::new("time_max", COUZIN_S),
-        Override::new("swarm.couzin2002.compat_original", compat),
-    ];
+/// (p_group, m_group) of `configs/<config>.toml` as shipped (its own `compat_original`),
+/// shortened to [`COUZIN_S`].
+fn couzin(config: &str) -> (f64, f64) {
+    let overrides = [Override::new("time_max", COUZIN_S)];
     let mut world = flights::world(config, &overrides, flights::couzin());
     let m = flights::settled_means(&mut world, COUZIN_SETTLED_S);
-    eprintln!(
-        "{config} (compat {compat}): p_group {:.3}, m_group {:.3}",
-        m[0], m[1]
-    );
+    eprintln!("{config}: p_group {:.3}, m_group {:.3}", m[0], m[1]);
     (m[0], m[1])
 }
 
 #[test]
-fn couzin_swarm_is_unpolarised() {
-    let (p, _) = couzin("couzin2002_swarm", 0.0);
+fn couzin_swarm_is_neither_aligned_nor_milling() {
+    // The original's swarm: p ≈ 0.07, m ≈ 0.11.
+    let (p, m) = couzin("couzin2002_swarm");
     assert!(p < 0.3, "p_group {p}");
-    // The original's rules give a true swarm: neither aligned nor milling.
-    let (p, m) = couzin("couzin2002_swarm", 1.0);
-    assert!(p < 0.3 && m < 0.3, "compat: p_group {p}, m_group {m}");
+    assert!(m < 0.3, "m_group {m}");
 }
 
 #[test]
 fn couzin_torus_mills() {
-    let (p, m) = couzin("couzin2002_torus", 0.0);
+    let (p, m) = couzin("couzin2002_torus");
     assert!(p < 0.3, "p_group {p}");
     assert!(m > 0.85, "m_group {m}");
 }
 
 #[test]
 fn couzin_parallel_groups_are_polarised() {
-    let (p_dynamic, m_dynamic) = couzin("couzin2002_dynamic_parallel", 0.0);
-    let (p_highly, m_highly) = couzin("couzin2002_dynamic_highly_parallel", 0.0);
+    let (p_dynamic, m_dynamic) = couzin("couzin2002_dynamic_parallel");
+    let (p_highly, m_highly) = couzin("couzin2002_dynamic_highly_parallel");
     assert!(p_dynamic > 0.8, "dynamic parallel: p_group {p_dynamic}");
     assert!(p_highly > 0.95, "highly parallel: p_group {p_highly}");
     assert!(p_highly > p_dynamic);

@@ -110,7 +110,9 @@ fn without_terrain_shills_the_swarm_hits_the_canyon_walls() {
 fn over_the_originals_canyon_image_the_terrain_shills_keep_the_swarm_out() {
     // The original's 16-bit canyon_snow_sub.png (test data in tests/data), placed as its
     // parameters_terrain.xml places it.
-    let png = coflyers_tests::data("coflyers/terrain/canyon_snow_sub.png").display().to_string();
+    let png = coflyers_tests::data("coflyers/terrain/canyon_snow_sub.png")
+        .display()
+        .to_string();
     let mut s = scenario(401);
     let t = s.map.terrain.as_mut().unwrap();
     t.builtin = None;

@@ -4,6 +4,8 @@
 //! loop compiled also for AVX2 and AVX-512 (picked at run time): it uses only IEEE operations
 //! and [`coflyers_fastmath::sin_cos`], so every path gives the bits of [`noisy`].
 
+use coflyers_fastmath::{Simd, multiversion};
+
 use crate::params::Params;
 use crate::vec3::{V3, norm, rotate, scale};
 
@@ -31,29 +33,20 @@ pub(crate) fn noisy(p: &Params, planar: bool, d: V3, u: V3, z: f64) -> V3 {
     rotate(d, [s * cos_psi, s * sin_psi, cz], phi)
 }
 
-/// The noise loop with the instruction sets detected once, and structure-of-arrays
-/// buffers for it (sized at create).
+/// The noise loop with the kernel copy detected once, and structure-of-arrays buffers for
+/// it (sized at create).
 pub(crate) struct Noise {
     /// Directions x, y, z; uniforms 0, 1, 2; normals (one entry per agent each).
     soa: [Vec<f64>; 7],
-    avx2: bool,
-    avx512: bool,
+    simd: Simd,
 }
 
 impl Noise {
     /// Buffers for up to `n` agents; detects the CPU's vector extensions.
     pub(crate) fn new(n: usize) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        let (avx2, avx512) = (
-            std::arch::is_x86_feature_detected!("avx2"),
-            std::arch::is_x86_feature_detected!("avx512f"),
-        );
-        #[cfg(not(target_arch = "x86_64"))]
-        let (avx2, avx512) = (false, false);
         Self {
             soa: std::array::from_fn(|_| vec![0.0; n]),
-            avx2,
-            avx512,
+            simd: Simd::detect(),
         }
     }
 
@@ -79,26 +72,16 @@ impl Noise {
             u: [&u0[..n], &u1[..n], &u2[..n]],
             z: &z[..n],
         };
-        run(self.avx2, self.avx512, p, planar, lanes);
+        run(self.simd, p, planar, lanes);
         for (i, d) in dirs.iter_mut().enumerate() {
             *d = [dx[i], dy[i], dz[i]];
         }
     }
 }
 
-/// The loop compiled for the best instruction set available.
-fn run(avx2: bool, avx512: bool, p: &Params, planar: bool, lanes: Lanes<'_>) {
-    #[cfg(target_arch = "x86_64")]
-    if avx512 {
-        // SAFETY: the CPU supports AVX-512F (checked at construction).
-        return unsafe { run_avx512(p, planar, lanes) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        // SAFETY: the CPU supports AVX2 (checked at construction).
-        return unsafe { run_avx2(p, planar, lanes) };
-    }
-    run_lanes(p, planar, lanes)
+multiversion! {
+    /// The loop through the copy compiled for `simd`.
+    fn run(p: &Params, planar: bool, lanes: Lanes<'_>) => run_lanes
 }
 
 /// Equal-length per-agent slices: directions (rotated in place), uniforms, normals.
@@ -106,18 +89,6 @@ struct Lanes<'a> {
     d: [&'a mut [f64]; 3],
     u: [&'a [f64]; 3],
     z: &'a [f64],
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2(p: &Params, planar: bool, lanes: Lanes<'_>) {
-    run_lanes(p, planar, lanes)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_avx512(p: &Params, planar: bool, lanes: Lanes<'_>) {
-    run_lanes(p, planar, lanes)
 }
 
 /// One loop per mode (so the mode tests leave the loop bodies).
@@ -199,19 +170,15 @@ mod tests {
                     })
                     .collect();
                 let mut noise = Noise::new(n);
-                for variant in ["detected", "avx2", "scalar"] {
-                    match variant {
-                        "avx2" => noise.avx512 = false,
-                        "scalar" => noise.avx2 = false,
-                        _ => {}
-                    }
+                for variant in Simd::available() {
+                    noise.simd = variant;
                     let mut got = dirs.clone();
                     noise.apply(&p, planar, &mut got, &uniforms, &normals);
                     for i in 0..n {
                         assert_eq!(
                             got[i].map(f64::to_bits),
                             want[i].map(f64::to_bits),
-                            "compat {compat} dim {dim} i {i} ({variant})"
+                            "compat {compat} dim {dim} i {i} ({variant:?})"
                         );
                     }
                 }

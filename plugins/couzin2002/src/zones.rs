@@ -27,7 +27,7 @@
 //! reductions in registers, j's terms go to per-agent arrays.
 
 use coflyers_abi::AgentObservation;
-use coflyers_fastmath::{RSQRT_MID_MAX, RSQRT_MID_MIN, rsqrt_mid};
+use coflyers_fastmath::{RSQRT_MID_MAX, RSQRT_MID_MIN, Simd, multiversion, rsqrt_mid};
 use coflyers_neighbours::Space;
 
 use crate::params::Params;
@@ -352,25 +352,14 @@ pub(crate) struct Blocks {
     flags: Vec<u64>,
     /// The directions x, y, z.
     out: [Vec<f64>; 3],
-    /// The CPU has AVX2 (checked once): the kernels are compiled for it as well.
-    avx2: bool,
-    /// The CPU has AVX-512F and DQ (checked once): the kernels are compiled for them as well
-    /// (eight lanes in one register; DQ converts the i64 sums to f64 in vectors).
-    avx512: bool,
+    /// The kernel copy for this CPU (detected once): AVX-512 F + DQ (eight lanes in one
+    /// register; DQ converts the i64 sums to f64 in vectors), AVX2 or scalar.
+    simd: Simd,
 }
 
 impl Blocks {
     /// Buffers for up to `n` agents (padded, see [`padded_len`]).
     pub(crate) fn with_capacity(n: usize) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
-        #[cfg(target_arch = "x86_64")]
-        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx512 = false;
         let n = padded_len(n);
         Self {
             px: vec![0.0; n],
@@ -386,8 +375,7 @@ impl Blocks {
             sums: std::array::from_fn(|_| vec![0; n]),
             flags: vec![0; n],
             out: std::array::from_fn(|_| vec![0.0; n]),
-            avx2,
-            avx512,
+            simd: Simd::detect(),
         }
     }
 
@@ -470,44 +458,20 @@ impl Blocks {
         };
         let [ox, oy, oz] = &mut self.out;
         let out = [&mut ox[..n], &mut oy[..n], &mut oz[..n]];
-        #[cfg(target_arch = "x86_64")]
-        if self.avx512 {
-            // SAFETY: the CPU supports AVX-512F and DQ (checked at construction).
-            return unsafe { kernels_avx512(k, compat, n, &soa, &mut mir, out) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: the CPU supports AVX2 (checked at construction).
-            return unsafe { kernels_avx2(k, compat, n, &soa, &mut mir, out) };
-        }
-        kernels(k, compat, n, &soa, &mut mir, out)
+        kernels_simd(self.simd, k, compat, n, &soa, &mut mir, out)
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn kernels_avx2(
-    k: &Consts,
-    compat: bool,
-    n: usize,
-    soa: &Soa<'_>,
-    mir: &mut Mirrored<'_>,
-    out: [&mut [f64]; 3],
-) {
-    kernels(k, compat, n, soa, mir, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-fn kernels_avx512(
-    k: &Consts,
-    compat: bool,
-    n: usize,
-    soa: &Soa<'_>,
-    mir: &mut Mirrored<'_>,
-    out: [&mut [f64]; 3],
-) {
-    kernels(k, compat, n, soa, mir, out)
+multiversion! {
+    /// [`kernels`] through the copy compiled for `simd`.
+    fn kernels_simd(
+        k: &Consts,
+        compat: bool,
+        n: usize,
+        soa: &Soa<'_>,
+        mir: &mut Mirrored<'_>,
+        out: [&mut [f64]; 3],
+    ) => kernels
 }
 
 /// The pair kernel, then [`finish`] for every agent.
@@ -753,21 +717,16 @@ mod tests {
                 let (agents, headings) = swarm(n, 11 + k as u64, alpha);
                 let mut blocks = Blocks::with_capacity(n + 3);
                 let mut out = vec![[0.0; 3]; n];
-                // With every kernel the CPU has, then without AVX-512 (AVX2 only), then without
-                // either.
-                for variant in ["detected", "avx2", "scalar"] {
-                    match variant {
-                        "avx2" => blocks.avx512 = false,
-                        "scalar" => blocks.avx2 = false,
-                        _ => {}
-                    }
+                // With every kernel copy the CPU has.
+                for variant in Simd::available() {
+                    blocks.simd = variant;
                     blocks.directions(&p, &space, &agents, &headings, &mut out);
                     for (i, o) in out.iter().enumerate() {
                         let want = direction(&p, &space, &agents, &headings, i);
                         assert_eq!(
                             o.map(f64::to_bits),
                             want.map(f64::to_bits),
-                            "case {k} n {n} i {i} ({variant})"
+                            "case {k} n {n} i {i} ({variant:?})"
                         );
                     }
                 }

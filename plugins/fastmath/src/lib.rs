@@ -7,6 +7,10 @@
 //! AVX2 or AVX-512 (via a `#[target_feature]` wrapper) and still gives the scalar call's bits:
 //! Rust never contracts `a * b + c` into a fused multiply-add, whatever the target features.
 //!
+//! [`Simd`] is the workspace's one CPU-feature dispatch (the simulator's per-step kernels, the
+//! quadcopter model, the Vicsek and Couzin plugins): which compiled copy runs on this CPU, with
+//! [`multiversion!`] writing the copies of a function.
+//!
 //! Measured accuracy (tests in this crate, against std's results): [`sin_cos`] ≤ 1 ulp on
 //! |x| ≤ π (and ≤ 2 ulp up to 2^20); [`rsqrt`], [`rsqrt_normal`] and [`rsqrt_mid`] within
 //! 1.3·2^-52 relative of `1.0 / x.sqrt()` on their domains.
@@ -19,7 +23,9 @@
 //! 11–20.
 
 mod rsqrt;
+mod simd;
 mod sincos;
 
 pub use rsqrt::{RSQRT_MID_MAX, RSQRT_MID_MIN, RSQRT_NORMAL_MIN, rsqrt, rsqrt_mid, rsqrt_normal};
+pub use simd::{Level, Simd};
 pub use sincos::{SIN_COS_MAX_ABS_RAD, sin_cos};

@@ -6,7 +6,7 @@
 
 use coflyers_abi::AgentObservation;
 
-use crate::kernel::Kernel;
+use coflyers_fastmath::{Level, Simd};
 
 /// Lanes of the neighbour kernels: the agents of one group.
 pub(crate) const LANES: usize = 8;
@@ -98,15 +98,15 @@ impl Cells {
     /// `M` the largest coordinate magnitude, the rounded offset exceeds `r·(1 + 1e-10)`, its
     /// rounded square exceeds `squared_bound(r)`, and the exact range test would reject `j`:
     /// the windows hold every agent the test accepts.
-    pub(crate) fn rebuild(&mut self, agents: &[AgentObservation], r_m: f64, kernel: Kernel) {
-        match kernel {
+    pub(crate) fn rebuild(&mut self, agents: &[AgentObservation], r_m: f64, simd: Simd) {
+        match simd.level() {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU supports AVX-512F (checked in the guard).
-            Kernel::Avx512 if kernel.is_supported() => unsafe { self.rebuild_avx512(agents, r_m) },
+            // SAFETY: a `Simd` is only made for a level the CPU supports.
+            Level::Avx512 => unsafe { self.rebuild_avx512(agents, r_m) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU supports AVX2 (checked in the guard).
-            Kernel::Avx2 if kernel.is_supported() => unsafe { self.rebuild_avx2(agents, r_m) },
-            _ => self.rebuild_any(agents, r_m),
+            // SAFETY: as above.
+            Level::Avx2 => unsafe { self.rebuild_avx2(agents, r_m) },
+            Level::Scalar => self.rebuild_any(agents, r_m),
         }
     }
 

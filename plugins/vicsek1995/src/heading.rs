@@ -2,7 +2,7 @@
 //! plain element-wise IEEE arithmetic (div, sqrt, mul, add) and fastmath's `sin_cos`, compiled
 //! for AVX-512 and AVX2 as well so the loop vectorises; every path gives the scalar bits.
 
-use crate::kernel::Kernel;
+use coflyers_fastmath::multiversion;
 
 /// Per-agent inputs (by agent index) of [`headings`].
 pub(crate) struct Inputs<'a> {
@@ -25,37 +25,11 @@ pub(crate) struct Outputs<'a> {
     pub(crate) len: &'a mut [f64],
 }
 
-/// Fills `out` for the first `inp.u.len()` agents. The noise rotation runs only if some draw
-/// gives a non-zero angle (never for eta = 0 with finite draws).
-pub(crate) fn headings(kernel: Kernel, inp: &Inputs<'_>, out: &mut Outputs<'_>) {
-    #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx512 && kernel.is_supported() {
-        // SAFETY: the CPU supports AVX-512F (checked just above).
-        unsafe { headings_avx512(inp, out) };
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 && kernel.is_supported() {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        unsafe { headings_avx2(inp, out) };
-        return;
-    }
-    let _ = kernel;
-    headings_lanes(inp, out);
-}
-
-/// [`headings`] compiled for AVX-512.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn headings_avx512(inp: &Inputs<'_>, out: &mut Outputs<'_>) {
-    headings_lanes(inp, out);
-}
-
-/// [`headings`] compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn headings_avx2(inp: &Inputs<'_>, out: &mut Outputs<'_>) {
-    headings_lanes(inp, out);
+multiversion! {
+    /// Fills `out` for the first `inp.u.len()` agents, with the copy compiled for `simd`. The
+    /// noise rotation runs only if some draw gives a non-zero angle (never for eta = 0 with
+    /// finite draws).
+    pub(crate) fn headings(inp: &Inputs<'_>, out: &mut Outputs<'_>) => headings_lanes
 }
 
 /// The body of [`headings`]: with or without the rotation pass.

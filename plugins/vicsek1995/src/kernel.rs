@@ -11,45 +11,9 @@
 //! same bits. No horizontal reductions and no per-agent window: the window and its loop
 //! overhead are shared by the group.
 
+use coflyers_fastmath::{Level, Simd};
+
 use crate::cells::{Cells, LANES};
-
-/// A code path for the sums.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kernel {
-    /// Plain Rust, any CPU.
-    Scalar,
-    /// x86_64 with AVX2: two 4-lane registers per sum.
-    Avx2,
-    /// x86_64 with AVX-512F: one 8-lane register per sum.
-    Avx512,
-}
-
-impl Kernel {
-    /// Every path this CPU can run, best last.
-    pub fn available() -> impl Iterator<Item = Kernel> {
-        [Kernel::Scalar, Kernel::Avx2, Kernel::Avx512]
-            .into_iter()
-            .filter(|k| k.is_supported())
-    }
-
-    /// The fastest path this CPU can run.
-    pub fn best() -> Kernel {
-        Self::available().last().unwrap_or(Kernel::Scalar)
-    }
-
-    /// True if this CPU can run the path.
-    pub fn is_supported(self) -> bool {
-        match self {
-            Kernel::Scalar => true,
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-}
 
 /// Scratch of [`velocity_sums`]: the sums by sorted slot, with [`LANES`] spare slots (a
 /// group's vector store may run past its last agent into the next group's slots, which that
@@ -71,9 +35,10 @@ impl Scratch {
 
 /// Writes into `mx[i]`, `my[i]` (by agent index) the velocity sums of every sorted agent:
 /// `+0.0` for agents without a finite position (they see no one, not even themselves, as
-/// `NaN < b` is false). An unsupported `kernel` runs the scalar path.
+/// `NaN < b` is false). `simd` picks the path: AVX-512 (one 8-lane register per sum), AVX2
+/// (two 4-lane registers) or scalar.
 pub(crate) fn velocity_sums(
-    kernel: Kernel,
+    simd: Simd,
     cells: &Cells,
     bound_sq: f64,
     scratch: &mut Scratch,
@@ -81,14 +46,14 @@ pub(crate) fn velocity_sums(
     my: &mut [f64],
 ) {
     let (sx, sy) = (&mut scratch.sx, &mut scratch.sy);
-    match kernel {
+    match simd.level() {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU supports AVX-512F (checked in the guard).
-        Kernel::Avx512 if kernel.is_supported() => unsafe { sums_avx512(cells, bound_sq, sx, sy) },
+        // SAFETY: a `Simd` is only made for a level the CPU supports.
+        Level::Avx512 => unsafe { sums_avx512(cells, bound_sq, sx, sy) },
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU supports AVX2 (checked in the guard).
-        Kernel::Avx2 if kernel.is_supported() => unsafe { sums_avx2(cells, bound_sq, sx, sy) },
-        _ => sums_scalar(cells, bound_sq, sx, sy),
+        // SAFETY: as above.
+        Level::Avx2 => unsafe { sums_avx2(cells, bound_sq, sx, sy) },
+        Level::Scalar => sums_scalar(cells, bound_sq, sx, sy),
     }
     let (finite, all) = (cells.finite(), cells.len());
     for ((&i, &x), &y) in cells.order[..finite]
@@ -203,13 +168,11 @@ pub(crate) fn kept(cells: &Cells, bound_sq: f64, out: &mut [Vec<u32>]) {
 
 /// The AVX-512 path: one lane per agent of the group, candidates broadcast.
 ///
-/// The AVX-512 intrinsics are stable since Rust 1.89, above the workspace's declared MSRV
-/// (1.88); the `avx512f` target feature that every AVX-512 path in the workspace enables
-/// (also couzin2002's) needs 1.89 as well. Measured ~35 % faster than the auto-vectorised
-/// lane loop (masked reductions for the window, masked adds).
+/// The AVX-512 intrinsics (and the `avx512f` target feature) are stable since Rust 1.89.
+/// Measured ~35 % faster than the auto-vectorised lane loop (masked reductions for the window,
+/// masked adds).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::incompatible_msrv)]
 unsafe fn sums_avx512(cells: &Cells, bound_sq: f64, sx: &mut [f64], sy: &mut [f64]) {
     use std::arch::x86_64::*;
     let b = _mm512_set1_pd(bound_sq);

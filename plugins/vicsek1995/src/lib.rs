@@ -27,7 +27,7 @@ use coflyers_abi::{
 use coflyers_neighbours::{Space, metric, squared_bound};
 
 use cells::Cells;
-pub use kernel::Kernel;
+use coflyers_fastmath::{Level, Simd};
 pub use params::{PARAMS, Params};
 
 /// Commanded altitude, m (fixed in the original).
@@ -37,7 +37,7 @@ pub const HEIGHT_M: f64 = 1.0;
 pub struct Vicsek1995 {
     params: Params,
     /// The code path of the sums and headings (the best the CPU offers unless a test forces one).
-    kernel: Kernel,
+    kernel: Simd,
     /// Agents sorted into cells of r_com each step (plain distances).
     cells: Cells,
     /// The sums by sorted slot.
@@ -64,7 +64,7 @@ impl SwarmAlgorithm for Vicsek1995 {
         let n = capacity.max_agents;
         Ok(Self {
             params: Params::from_values(values)?,
-            kernel: Kernel::best(),
+            kernel: Simd::detect(),
             cells: Cells::with_capacity(n),
             scratch: kernel::Scratch::with_capacity(n),
             neighbours: vec![0; n],
@@ -130,12 +130,10 @@ impl SwarmAlgorithm for Vicsek1995 {
             v_flock: p.v_flock,
             eta: p.eta,
         };
-        match self.kernel {
+        match self.kernel.level() {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: the CPU supports AVX-512F (checked in the guard).
-            Kernel::Avx512 if self.kernel.is_supported() => unsafe {
-                commands.write_avx512(agents, out)
-            },
+            // SAFETY: a `Simd` is only made for a level the CPU supports.
+            Level::Avx512 => unsafe { commands.write_avx512(agents, out) },
             _ => commands.write(agents, out),
         }
         Ok(())
@@ -148,14 +146,9 @@ impl SwarmAlgorithm for Vicsek1995 {
 }
 
 impl Vicsek1995 {
-    /// Forces the code path of the sums and headings (for tests comparing them); false (and no
-    /// change) if this CPU cannot run it.
-    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
-        let ok = kernel.is_supported();
-        if ok {
-            self.kernel = kernel;
-        }
-        ok
+    /// Forces the code path of the sums and headings (for tests comparing them).
+    pub fn set_kernel(&mut self, simd: Simd) {
+        self.kernel = simd;
     }
 
     /// The sums with minimum-image distances on the arena's periodic axes: all pairs, in
@@ -315,7 +308,7 @@ mod tests {
         for (agents, r_m) in &cases {
             let n = agents.len();
             let mut cells = Cells::with_capacity(n.max(1));
-            cells.rebuild(agents, *r_m, Kernel::Scalar);
+            cells.rebuild(agents, *r_m, Simd::SCALAR);
             let b = squared_bound(*r_m);
             let mut sets = vec![Vec::new(); n];
             kernel::kept(&cells, b, &mut sets);
@@ -326,14 +319,14 @@ mod tests {
             let mut want = (vec![0.0; n], vec![0.0; n]);
             let mut scratch = kernel::Scratch::with_capacity(n);
             kernel::velocity_sums(
-                Kernel::Scalar,
+                Simd::SCALAR,
                 &cells,
                 b,
                 &mut scratch,
                 &mut want.0,
                 &mut want.1,
             );
-            for k in Kernel::available() {
+            for k in Simd::available() {
                 let mut cells = Cells::with_capacity(n.max(1));
                 cells.rebuild(agents, *r_m, k);
                 let mut got = (vec![1.0; n], vec![1.0; n]);
@@ -349,7 +342,7 @@ mod tests {
     /// drifting swarm that wraps around a periodic 10 m box, with and without noise.
     #[test]
     fn every_kernel_gives_identical_commands_while_the_swarm_wraps() {
-        let kernels: Vec<Kernel> = Kernel::available().collect();
+        let kernels: Vec<Simd> = Simd::available().collect();
         for eta in [0.0, 0.5] {
             let n = 300;
             let mut values = Params::default_values();
@@ -362,7 +355,7 @@ mod tests {
                 .iter()
                 .map(|&k| {
                     let mut p = Vicsek1995::create(&values, capacity).unwrap();
-                    assert!(p.set_kernel(k));
+                    p.set_kernel(k);
                     (p, swarm(n, 10.0, 11), Lcg(5))
                 })
                 .collect();

@@ -1,9 +1,10 @@
-//! Shared plot plumbing: image size, font check, rendering to PNG, colours, ranges.
+//! Shared plot plumbing: image size, the embedded font, rendering to PNG, colours, ranges.
 
 use std::error::Error;
 use std::ops::Range;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
+use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
@@ -42,8 +43,26 @@ pub(crate) type DrawResult = Result<(), Box<dyn Error>>;
 /// Font family of all plot text.
 pub(crate) const FONT: &str = "sans-serif";
 
-/// Checks that plot text can be rendered (a sans-serif TrueType font is found and loads).
+/// DejaVu Sans 2.37, embedded so that plots need no system font library or font file
+/// (licence in `fonts/LICENSE`); plotters draws it through `ab_glyph`.
+static DEJAVU_SANS: &[u8] = include_bytes!("../../fonts/DejaVuSans.ttf");
+
+/// Registers the embedded font as [`FONT`] (once per process).
+fn register_font() -> Result<(), LabError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, DEJAVU_SANS).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(LabError::Font("DejaVuSans.ttf does not parse".to_owned()))
+    }
+}
+
+/// Checks that plot text can be rendered (the embedded font registers, and text has a width).
 pub fn check_fonts() -> Result<(), LabError> {
+    register_font()?;
     let probe = catch_unwind(|| {
         FontDesc::new(FontFamily::SansSerif, 16.0, FontStyle::Normal).box_size("x (m)")
     });

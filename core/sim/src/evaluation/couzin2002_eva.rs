@@ -3,7 +3,7 @@
 
 use coflyers_abi::observation::AgentObservation;
 
-use crate::simd::{Simd, multiversion};
+use coflyers_fastmath::{Simd, multiversion};
 
 /// Agents per block of the per-agent pass.
 const LANES: usize = 8;
@@ -144,7 +144,7 @@ mod tests {
                 ..AgentObservation::default()
             })
             .collect();
-        let scalar = evaluate_simd(Simd::Scalar, &agents);
+        let scalar = evaluate_simd(Simd::SCALAR, &agents);
         for simd in Simd::available() {
             let got = evaluate_simd(simd, &agents);
             assert_eq!(got.map(f64::to_bits), scalar.map(f64::to_bits), "{simd:?}");

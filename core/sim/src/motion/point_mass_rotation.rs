@@ -7,7 +7,7 @@ use super::masks::BottomMask;
 use super::params::PointMassRotationParams;
 use super::point_mass::cap_norm;
 use crate::math::{V3, add, cross, dot, norm, scale};
-use crate::simd::{Simd, multiversion};
+use coflyers_fastmath::{Simd, multiversion};
 
 /// A swarm of point-mass + rotation agents.
 ///
@@ -600,7 +600,7 @@ mod tests {
                 let mut swarm = PointMassRotationSwarm::new(&p, &xs, &vs);
                 swarm.simd = simd;
                 let mut reference = swarm.clone();
-                reference.simd = Simd::Scalar;
+                reference.simd = Simd::SCALAR;
                 for step in 0..4 {
                     let limit = TurnLimit::new(p.theta_max * 0.1);
                     let m = BottomMask::for_mode(mode, false).unwrap();

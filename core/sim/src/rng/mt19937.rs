@@ -18,7 +18,7 @@ const MATRIX_A: u32 = 0x9908_b0df;
 const UPPER_MASK: u32 = 0x8000_0000;
 const LOWER_MASK: u32 = 0x7fff_ffff;
 
-use crate::simd::{Simd, multiversion};
+use coflyers_fastmath::{Simd, multiversion};
 
 /// One mt19937 stream with its current block of tempered outputs.
 #[derive(Clone)]

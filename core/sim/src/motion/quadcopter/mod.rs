@@ -17,7 +17,7 @@ use super::masks::BottomMask;
 use super::params::QuadcopterParams;
 use super::pid::PidClock;
 use crate::math::V3;
-use crate::simd::Simd;
+use coflyers_fastmath::{Level, Simd};
 use control::{ControlInput, ControlMemory, Controller};
 use dynamics::{Body, Plant};
 
@@ -141,13 +141,13 @@ impl QuadcopterSwarm {
         let clock = PidClock::new(period_s);
         let ctl = &self.controller;
         for (grp, inp) in self.groups.iter_mut().zip(&self.inputs) {
-            match self.kernel {
-                Simd::Scalar => control_group(ctl, grp, reset, &clock, inp),
-                // SAFETY: `Simd::detect` picks these only when the CPU has the feature.
+            match self.kernel.level() {
+                Level::Scalar => control_group(ctl, grp, reset, &clock, inp),
+                // SAFETY: a `Simd` is only made for a level the CPU supports.
                 #[cfg(target_arch = "x86_64")]
-                Simd::Avx2 => unsafe { control_group_avx2(ctl, grp, reset, &clock, inp) },
+                Level::Avx2 => unsafe { control_group_avx2(ctl, grp, reset, &clock, inp) },
                 #[cfg(target_arch = "x86_64")]
-                Simd::Avx512 => unsafe { control_group_avx512(ctl, grp, reset, &clock, inp) },
+                Level::Avx512 => unsafe { control_group_avx512(ctl, grp, reset, &clock, inp) },
             }
         }
     }
@@ -192,13 +192,13 @@ impl QuadcopterSwarm {
     pub fn step(&mut self, dt_s: f64) {
         let plant = &self.plant;
         for g in &mut self.groups {
-            match self.kernel {
-                Simd::Scalar => step_group(plant, g, dt_s),
-                // SAFETY: `Simd::detect` picks these only when the CPU has the feature.
+            match self.kernel.level() {
+                Level::Scalar => step_group(plant, g, dt_s),
+                // SAFETY: a `Simd` is only made for a level the CPU supports.
                 #[cfg(target_arch = "x86_64")]
-                Simd::Avx2 => unsafe { step_group_avx2(plant, g, dt_s) },
+                Level::Avx2 => unsafe { step_group_avx2(plant, g, dt_s) },
                 #[cfg(target_arch = "x86_64")]
-                Simd::Avx512 => unsafe { step_group_avx512(plant, g, dt_s) },
+                Level::Avx512 => unsafe { step_group_avx512(plant, g, dt_s) },
             }
         }
     }
@@ -329,13 +329,13 @@ mod tests {
             }
             m
         };
-        let reference = fly(Simd::Scalar);
+        let reference = fly(Simd::SCALAR);
         let mut rows = [0.0; 17];
         for i in 0..n {
             reference.state_rows(i, &mut rows);
             assert!(rows.iter().all(|x| x.is_finite()), "{rows:?}");
         }
-        let kernels = Simd::available();
+        let kernels: Vec<Simd> = Simd::available().collect();
         eprintln!("builds compared: {kernels:?}");
         for k in kernels {
             let m = fly(k);
