@@ -1,7 +1,13 @@
 //! Small fixed-size vector helpers on `[f64; 3]`.
 //!
-//! Hand-written rather than nalgebra so the order of every floating-point operation is explicit:
-//! the reference comparisons with the original need it.
+//! **Where the workspace uses nalgebra and where not.** The simulator's and the plugins' vector
+//! math (this module, the motion models, the metrics, the plugins' `[f64; 3]` helpers such as
+//! couzin2002's `vec3`) is hand-written rather than nalgebra so that the order of every
+//! floating-point operation is explicit and fixed: the reference comparisons with the original
+//! (to 1e-12 on a unit call, 1e-9 over 200 motion steps, the Vicsek run over 400 s) and the
+//! bit-identical vector and scalar kernel copies depend on it. Where no result is compared bit
+//! for bit with the original, nalgebra is used as the field expects: the CMA-ES
+//! eigen-decomposition and the attitude quaternions of the run outputs (coflyers-lab).
 
 pub type V3 = [f64; 3];
 

@@ -5,8 +5,8 @@
 //! candidate after another, so a generation cannot be handed to rayon as a batch of
 //! independent runs and reduced in index order; and its state (nalgebra matrices and an
 //! internal RNG) cannot be saved, so a checkpoint could not be resumed bit for bit. This
-//! implementation is deterministic for a seed (its own SplitMix64 stream, a Jacobi
-//! eigen-solver), and a run is resumed by replaying the recorded fitness values through
+//! implementation is deterministic for a seed (its own SplitMix64 stream, nalgebra's
+//! sequential symmetric eigen-solver), and a run is resumed by replaying the recorded fitness values through
 //! [`Cmaes::ask`]/[`Cmaes::tell`], which restores the state exactly.
 
 use super::eigen::symmetric_eigen;

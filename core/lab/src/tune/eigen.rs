@@ -1,58 +1,16 @@
-//! Eigen-decomposition of a small symmetric matrix by cyclic Jacobi rotations (deterministic,
-//! no dependency; n ≤ a few dozen in tuning).
+//! Eigen-decomposition of the CMA-ES covariance (symmetric, n ≤ a few dozen in tuning) with
+//! nalgebra's symmetric eigen-solver: plain sequential f64 code, so the same matrix gives the
+//! same bits on every run and at any thread count.
+
+use nalgebra::{DMatrix, SymmetricEigen};
 
 /// Eigenvalues and eigenvectors of the symmetric `n × n` row-major matrix `a`:
 /// `(values, vectors)` with `vectors[i * n + k]` the i-th component of eigenvector k.
 pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut m = a.to_vec();
-    let mut v = vec![0.0; n * n];
-    for i in 0..n {
-        v[i * n + i] = 1.0;
-    }
-    for _sweep in 0..100 {
-        let off: f64 = (0..n)
-            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
-            .map(|(i, j)| m[i * n + j] * m[i * n + j])
-            .sum();
-        let diag: f64 = (0..n).map(|i| m[i * n + i] * m[i * n + i]).sum();
-        if off <= 1e-30 * diag.max(f64::MIN_POSITIVE) {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                rotate(&mut m, &mut v, n, p, q);
-            }
-        }
-    }
-    ((0..n).map(|i| m[i * n + i]).collect(), v)
-}
-
-/// One Jacobi rotation zeroing `m[p][q]`.
-fn rotate(m: &mut [f64], v: &mut [f64], n: usize, p: usize, q: usize) {
-    let apq = m[p * n + q];
-    if apq == 0.0 {
-        return;
-    }
-    let theta = (m[q * n + q] - m[p * n + p]) / (2.0 * apq);
-    let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-    let t = if theta == 0.0 { 1.0 } else { t };
-    let c = 1.0 / (t * t + 1.0).sqrt();
-    let s = t * c;
-    for k in 0..n {
-        let (mkp, mkq) = (m[k * n + p], m[k * n + q]);
-        m[k * n + p] = c * mkp - s * mkq;
-        m[k * n + q] = s * mkp + c * mkq;
-    }
-    for k in 0..n {
-        let (mpk, mqk) = (m[p * n + k], m[q * n + k]);
-        m[p * n + k] = c * mpk - s * mqk;
-        m[q * n + k] = s * mpk + c * mqk;
-    }
-    for k in 0..n {
-        let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
-        v[k * n + p] = c * vkp - s * vkq;
-        v[k * n + q] = s * vkp + c * vkq;
-    }
+    let eigen = SymmetricEigen::new(DMatrix::from_row_slice(n, n, a));
+    let vectors = &eigen.eigenvectors;
+    let row_major = (0..n * n).map(|ik| vectors[(ik / n, ik % n)]).collect();
+    (eigen.eigenvalues.iter().copied().collect(), row_major)
 }
 
 #[cfg(test)]
@@ -69,5 +27,22 @@ mod tests {
                 assert!((r - a[i * 3 + j]).abs() < 1e-12, "{i},{j}: {r}");
             }
         }
+        // Orthonormal eigenvectors (columns).
+        for k in 0..3 {
+            for l in 0..3 {
+                let dot: f64 = (0..3).map(|i| v[i * 3 + k] * v[i * 3 + l]).sum();
+                let want = if k == l { 1.0 } else { 0.0 };
+                assert!((dot - want).abs() < 1e-12, "{k},{l}: {dot}");
+            }
+        }
+    }
+
+    #[test]
+    fn same_matrix_same_bits() {
+        let a = [2.0, -0.3, 0.1, -0.3, 1.5, 0.4, 0.1, 0.4, 0.7];
+        let bits = |(d, v): (Vec<f64>, Vec<f64>)| {
+            d.iter().chain(&v).map(|x| x.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(bits(symmetric_eigen(&a, 3)), bits(symmetric_eigen(&a, 3)));
     }
 }
