@@ -1,8 +1,8 @@
-//! Lane loops compiled for AVX-512 and AVX2 (where the CPU has them) give exactly the bits of
-//! the scalar calls: the functions use no operation whose result depends on the instruction
-//! set.
+//! Lane loops compiled for AVX-512 and AVX2 (where the CPU has them, through the crate's
+//! [`Simd`] dispatch as the plugins use it) give exactly the bits of the scalar calls: the
+//! functions use no operation whose result depends on the instruction set.
 
-use coflyers_fastmath::{rsqrt, rsqrt_mid, rsqrt_normal, sin_cos};
+use coflyers_fastmath::{Level, Simd, multiversion, rsqrt, rsqrt_mid, rsqrt_normal, sin_cos};
 
 /// Inputs covering the quadrants, tiny and special values, and a spread of magnitudes.
 fn inputs() -> Vec<f64> {
@@ -32,11 +32,9 @@ fn inputs() -> Vec<f64> {
     v
 }
 
-/// A lane loop: inputs, then sin, cos and rsqrt outputs (the rsqrt output holds the three
+/// The lane loop: inputs, then sin, cos and rsqrt outputs (the rsqrt output holds the three
 /// rsqrt variants' results added up, NaN-propagating).
-type LaneLoop = fn(&[f64], &mut [f64], &mut [f64], &mut [f64]);
-
-/// The lane loop: no function attributes, so compiled for the crate's baseline target.
+#[inline(always)]
 fn lanes(x: &[f64], sin: &mut [f64], cos: &mut [f64], rs: &mut [f64]) {
     for (((&x, s), c), r) in x.iter().zip(sin).zip(cos).zip(rs) {
         let (a, b) = sin_cos(x);
@@ -48,16 +46,9 @@ fn lanes(x: &[f64], sin: &mut [f64], cos: &mut [f64], rs: &mut [f64]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn lanes_avx2(x: &[f64], sin: &mut [f64], cos: &mut [f64], rs: &mut [f64]) {
-    lanes(x, sin, cos, rs)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-fn lanes_avx512(x: &[f64], sin: &mut [f64], cos: &mut [f64], rs: &mut [f64]) {
-    lanes(x, sin, cos, rs)
+multiversion! {
+    /// [`lanes`] through the copy compiled for `simd`.
+    fn lanes_simd(x: &[f64], sin: &mut [f64], cos: &mut [f64], rs: &mut [f64]) => lanes
 }
 
 /// Bits of the results, NaNs collapsed to one pattern (a NaN's payload is not specified).
@@ -88,27 +79,42 @@ fn vector_lane_loops_give_the_scalar_bits() {
                 + std::hint::black_box(rsqrt_mid)(x)
         })
         .collect();
-    let mut variants: Vec<(&str, LaneLoop)> = vec![("baseline", lanes)];
+    for simd in Simd::available() {
+        let name = simd.level();
+        let (mut s, mut c, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        lanes_simd(simd, &x, &mut s, &mut c, &mut r);
+        assert!(bits(&s) == bits(&scalar_sin), "sin differs ({name:?})");
+        assert!(bits(&c) == bits(&scalar_cos), "cos differs ({name:?})");
+        assert!(bits(&r) == bits(&scalar_rs), "rsqrt differs ({name:?})");
+        println!("{name:?}: {n} inputs, same bits");
+    }
+}
+
+/// The dispatch offers exactly the levels the CPU reports, the scalar one always, the widest
+/// as the detected one.
+#[test]
+fn simd_offers_what_the_cpu_has() {
+    let available: Vec<Simd> = Simd::available().collect();
+    assert_eq!(available.first(), Some(&Simd::SCALAR));
+    assert_eq!(available.last(), Some(&Simd::detect()));
+    let mut levels = vec![Level::Scalar];
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2.
-            variants.push(("avx2", |x, s, c, r| unsafe { lanes_avx2(x, s, c, r) }));
-        }
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-        {
-            // SAFETY: the CPU has AVX-512F/DQ/VL.
-            variants.push(("avx512", |x, s, c, r| unsafe { lanes_avx512(x, s, c, r) }));
+        levels.push(Level::Avx2);
+        levels.push(Level::Avx512);
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq");
+        assert_eq!(Simd::new(Level::Avx2).is_some(), avx2);
+        assert_eq!(Simd::new(Level::Avx512).is_some(), avx512);
+    }
+    for level in levels {
+        let made = Simd::new(level);
+        assert_eq!(made.is_some(), level.is_supported(), "{level:?}");
+        assert_eq!(made.is_some(), available.iter().any(|s| s.level() == level));
+        if let Some(s) = made {
+            assert_eq!(s.level(), level);
         }
     }
-    for (name, f) in variants {
-        let (mut s, mut c, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        f(&x, &mut s, &mut c, &mut r);
-        assert!(bits(&s) == bits(&scalar_sin), "sin differs ({name})");
-        assert!(bits(&c) == bits(&scalar_cos), "cos differs ({name})");
-        assert!(bits(&r) == bits(&scalar_rs), "rsqrt differs ({name})");
-        println!("{name}: {n} inputs, same bits");
-    }
+    println!("available: {available:?}");
 }
