@@ -13,8 +13,10 @@ mod interrupt;
 mod new_plugin;
 mod plugins;
 mod registry;
+mod render;
 mod replay;
 mod sim;
+mod studio;
 mod tune;
 
 use clap::{Parser, Subcommand};
@@ -53,6 +55,10 @@ enum Command {
     Bridge(bridge::BridgeArgs),
     /// Commander timing: loop lateness against thread::sleep, pose-to-command latency per transport.
     BenchRt(bench_rt::BenchRtArgs),
+    /// The web studio on a local port: simulate and watch live, browse runs, fly a commander.
+    Studio(studio::StudioArgs),
+    /// Write an animated GIF of a run directory (top and/or 3-D view, trails, time).
+    Render(render::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -70,6 +76,8 @@ fn main() -> std::process::ExitCode {
         Command::Replay(a) => replay::run(a),
         Command::BenchRt(a) => bench_rt::run(a),
         Command::Bridge(a) => bridge::run(a),
+        Command::Studio(a) => studio::run(a),
+        Command::Render(a) => render::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

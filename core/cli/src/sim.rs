@@ -152,7 +152,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         &plugin,
         wall_s,
         cpu_s,
-        outcome.as_ref().err(),
+        outcome.as_ref().err().map(|e| e as &dyn std::fmt::Display),
     )?;
     outcome.with_context(|| format!("run stopped; partial results in {}", dir.display()))?;
     let avg = world.averages();
@@ -171,14 +171,15 @@ pub fn run(args: SimArgs) -> Result<()> {
 }
 
 /// Writes the run directory; a failing file is reported but does not stop the others.
-fn write_outputs(
+/// `error` says why the run ended early (also used by `coflyers studio`).
+pub fn write_outputs(
     out: &Path,
     scenario: &Scenario,
     world: &World,
     plugin: &Choice,
     wall_s: f64,
     cpu_s: f64,
-    error: Option<&RunStop>,
+    error: Option<&dyn std::fmt::Display>,
 ) -> Result<PathBuf> {
     let dir = coflyers_lab::run_dir::create(out, &scenario.name)
         .with_context(|| format!("creating a run directory under {}", out.display()))?;

@@ -446,6 +446,12 @@ impl World {
         &self.map
     }
 
+    /// Moves the dynamic map models with user id `id` to `position_m` between steps (the
+    /// studio's dragged PSO target, id 0); returns how many moved. See [`Map::move_dynamic`].
+    pub fn move_dynamic_model(&mut self, id: i32, position_m: [f64; 3]) -> usize {
+        self.map.move_dynamic(id, position_m)
+    }
+
     /// The lidar and its last scan (taken at the last upper tick), when `sensor.activate`.
     pub fn lidar(&self) -> Option<&Lidar> {
         self.lidar.as_ref()

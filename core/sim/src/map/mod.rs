@@ -203,6 +203,24 @@ impl Map {
         self.index.refit(&self.faces, self.dynamic_faces.clone());
     }
 
+    /// Moves every dynamic model with user id `id` to `position_m` (the original GUI's
+    /// mouse-moved PSO target); faces, views and the face index follow. Returns how many moved.
+    pub fn move_dynamic(&mut self, id: i32, position_m: V3) -> usize {
+        let mut moved = 0;
+        for d in self.dynamic.iter_mut().filter(|d| d.id == id) {
+            d.pose.position_m = position_m;
+            let view = &mut self.obstacles[d.obstacle];
+            let first = view.first_face as usize;
+            let count = view.face_count as usize;
+            d.write(&mut self.faces[first..first + count], view);
+            moved += 1;
+        }
+        if moved > 0 {
+            self.index.refit(&self.faces, self.dynamic_faces.clone());
+        }
+        moved
+    }
+
     /// No map at all (the original's `map.activate = 0`).
     pub fn empty() -> Map {
         Map {
