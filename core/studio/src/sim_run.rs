@@ -35,7 +35,10 @@ struct Control {
 struct Log {
     scene: Option<Arc<str>>,
     metrics: Vec<Value>,
-    last_frame: Option<Arc<str>>,
+    /// The newest frame, its metric rows removed (they are in `metrics`).
+    last_frame: Option<Value>,
+    /// The newest pose of every dynamic obstacle that moved, by obstacle index.
+    moved: std::collections::BTreeMap<u64, Value>,
     end: Option<Arc<str>>,
 }
 
@@ -91,7 +94,11 @@ impl Run {
         if !log.metrics.is_empty() {
             past.push(event("metrics", &Value::Array(log.metrics.clone())));
         }
-        past.extend(log.last_frame.clone());
+        if let Some(f) = &log.last_frame {
+            let mut f = f.clone();
+            f["moved"] = Value::Array(log.moved.values().cloned().collect());
+            past.push(event("frame", &f));
+        }
         past.extend(log.end.clone());
         (past, self.tx.subscribe())
     }
@@ -254,11 +261,17 @@ fn emit_frame(run: &Run, world: &World, pace: &mut Pace) {
     let rows = events::metric_rows(world, pace.metrics_sent);
     pace.metrics_sent = world.metrics().len();
     let moved = events::moved_obstacles(world, &mut pace.moved);
-    let frame = events::frame(world, &pace.agents, rows.clone(), moved);
+    let mut frame = events::frame(world, &pace.agents, rows.clone(), moved);
     run.publish(|log| {
         log.metrics.extend(rows);
+        if let Some(moved) = frame["moved"].as_array() {
+            for m in moved {
+                log.moved.insert(m["index"].as_u64().unwrap_or(u64::MAX), m.clone());
+            }
+        }
         let e = event("frame", &frame);
-        log.last_frame = Some(e.clone());
+        frame["metrics"] = Value::Array(Vec::new());
+        log.last_frame = Some(frame);
         e
     });
 }

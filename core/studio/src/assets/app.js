@@ -27,7 +27,7 @@ function showPage(name) {
 }
 
 // ---------- simulate ----------
-const top = new S.TopView($("top")), three = new S.View3D($("three")), plot = new S.Plot($("metrics"), $("legend"));
+const topView = new S.TopView($("top")), three = new S.View3D($("three")), plot = new S.Plot($("metrics"), $("legend"));
 let model = new S.SceneModel(null), trails = new S.Trails(), positions = null, simT = null, dirty = true;
 let source = null, formFields = [], original = {}, values = {}, plugins = [], es = null, running = false, paused = false;
 three.redraw = () => { dirty = true; };
@@ -35,7 +35,7 @@ three.redraw = () => { dirty = true; };
 function frameLoop() {
   if (dirty) {
     dirty = false;
-    if ($("page-simulate").classList.contains("active")) { top.draw(model, positions, trails, simT); three.draw(model, positions, trails, simT); plot.draw(); }
+    if ($("page-simulate").classList.contains("active")) { topView.draw(model, positions, trails, simT); three.draw(model, positions, trails, simT); plot.draw(); }
     if ($("page-flight").classList.contains("active")) drawFlight();
   }
   requestAnimationFrame(frameLoop);
@@ -137,7 +137,7 @@ $("stop").addEventListener("click", () => api("/api/sim/control", { action: "sto
 $("speed").addEventListener("change", () => { if (running) api("/api/sim/control", { action: "speed", speed: +$("speed").value }).catch(() => {}); });
 
 let lastTarget = 0;
-top.onTarget = xy => {
+topView.onTarget = xy => {
   if (!running || !model.target) return;
   const now = performance.now(); if (now - lastTarget < 50) return; lastTarget = now;
   model.target.position_m = [xy[0], xy[1], model.target.position_m[2]]; dirty = true;
@@ -151,7 +151,7 @@ function setRunning(on) {
 
 function startStream(id) {
   if (es) es.close();
-  trails.reset(); top.sticky.reset(); three.sticky.reset(); positions = null; simT = null;
+  trails.reset(); topView.sticky.reset(); three.sticky.reset(); positions = null; simT = null;
   setRunning(true); $("sim-status").textContent = `run ${id}: starting…`;
   es = new EventSource(withToken("/api/sim/events"));
   es.addEventListener("scene", ev => {

@@ -167,7 +167,8 @@ def flight(c, url, name, n):
     if any(m == "emergency" for m in modes()):
         c.fail("a cancelled emergency reached the commander")
     # One drone hovers from its row, then Land for all.
-    d.find_element(By.CSS_SELECTOR, '#drones tr[data-id="0"] button[data-cmd="hover"]').click()
+    # The table is redrawn at every poll: click in one script step (no stale element).
+    c.js("""document.querySelector('#drones tr[data-id="0"] button[data-cmd="hover"]').click()""")
     c.wait("drone 0 hovering", lambda: modes()[0] == "hover")
     d.find_element(By.CSS_SELECTOR, '#all-buttons button[data-cmd="land"]').click()
     c.wait("every drone landed (idle, below 0.1 m)", lambda: c.js(

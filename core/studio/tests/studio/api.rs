@@ -200,6 +200,8 @@ const XML: &str = r#"<CoFlyers>
     <evaluation_metric_type value="'evaluation_0'"/>
     <position__ value="[0 1 2; 0 0 0; 1 1 1]"/>
     <swarm><Vasarhelyi><v_flock value="0.5"/></Vasarhelyi></swarm>
+    <motion><point_mass><v_max value="2"/></point_mass></motion>
+    <evaluation><evaluation_0><r_coll value="0.3"/></evaluation_0></evaluation>
     <map><x_range value="-5;5"/><y_range value="-5;5"/><z_range value="0;2"/></map>
 </CoFlyers>
 "#;

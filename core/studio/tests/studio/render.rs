@@ -10,8 +10,8 @@ use coflyers_studio::render::{RenderOptions, View, frame_indices, render_run};
 use super::common::{TestBackend, configs_dir, write_run};
 
 /// A run directory of `scenario` with overrides, written under `out`.
-fn run_dir(out: &Path, scenario: &str, set: &[(&str, f64)]) -> std::path::PathBuf {
-    let ov: Vec<Override> = set.iter().map(|(k, v)| Override::new(*k, *v)).collect();
+fn run_dir(out: &Path, scenario: &str, set: &[&str]) -> std::path::PathBuf {
+    let ov: Vec<Override> = set.iter().map(|s| Override::parse(s).unwrap()).collect();
     let s = load_file(&configs_dir().join(scenario), &ov).unwrap();
     let mut w = TestBackend.build_world(&s).unwrap();
     w.run(&mut |_, _| {}).unwrap();
@@ -50,7 +50,7 @@ fn drone_centroid(frame: &[u8], w: usize, panel: usize) -> [f64; 2] {
 #[test]
 fn the_gif_decodes_with_one_frame_per_drawn_record_and_the_drones_move() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = run_dir(tmp.path(), "vasarhelyi.toml", &[("number", 8.0), ("time_max", 12.0)]);
+    let dir = run_dir(tmp.path(), "vasarhelyi.toml", &["number=8", "time_max=12"]);
     let recorded = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap().records().count() / 8;
     let out = dir.join("animation.gif");
     let opts = RenderOptions { view: View::Both, panel_px: 200, max_frames: 50, ..RenderOptions::default() };
@@ -74,7 +74,7 @@ fn the_gif_decodes_with_one_frame_per_drawn_record_and_the_drones_move() {
 fn obstacles_and_terrain_are_drawn_in_both_views() {
     let tmp = tempfile::tempdir().unwrap();
     for (scenario, shade0, shades) in [("obstacles.toml", palette::OBSTACLE, palette::SHADES), ("terrain.toml", palette::TERRAIN, palette::SHADES)] {
-        let dir = run_dir(tmp.path(), scenario, &[("number", 4.0), ("time_max", 1.0)]);
+        let dir = run_dir(tmp.path(), scenario, &["time_max=1", "swarm_algorithm_type=vasarhelyi"]);
         let out = dir.join("a.gif");
         for view in [View::Top, View::ThreeD] {
             let opts = RenderOptions { view, panel_px: 160, max_frames: 5, ..RenderOptions::default() };
