@@ -30,8 +30,14 @@ pub struct RenderArgs {
 
 /// Runs the `render` subcommand.
 pub fn run(args: RenderArgs) -> Result<()> {
-    anyhow::ensure!(args.fps > 0.0 && args.fps <= 100.0, "--fps {}: between 0 and 100", args.fps);
-    let out = args.out.unwrap_or_else(|| args.run_dir.join(render::DEFAULT_FILE));
+    anyhow::ensure!(
+        args.fps > 0.0 && args.fps <= 100.0,
+        "--fps {}: between 0 and 100",
+        args.fps
+    );
+    let out = args
+        .out
+        .unwrap_or_else(|| args.run_dir.join(render::DEFAULT_FILE));
     let opts = RenderOptions {
         view: args.view,
         panel_px: args.size,
@@ -40,6 +46,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
         ..RenderOptions::default()
     };
     let r = render::render_run(&args.run_dir, &out, &opts)?;
-    println!("{}: {} frames, {}×{} px", out.display(), r.frames, r.width_px, r.height_px);
+    println!(
+        "{}: {} frames, {}×{} px",
+        out.display(),
+        r.frames,
+        r.width_px,
+        r.height_px
+    );
     Ok(())
 }

@@ -67,21 +67,33 @@ impl Backend for CliBackend {
     }
 
     fn build_world(&self, scenario: &Scenario) -> Result<World, String> {
-        let plugin = Choice::resolve(&scenario.swarm_algorithm_type, None).map_err(|e| format!("{e:#}"))?;
+        let plugin =
+            Choice::resolve(&scenario.swarm_algorithm_type, None).map_err(|e| format!("{e:#}"))?;
         CPU0.with(|c| c.set(thread_cpu_s()));
         crate::sim::build_world(scenario, &plugin).map_err(|e| format!("{e:#}"))
     }
 
-    fn write_run(&self, out: &Path, scenario: &Scenario, world: &World, wall_s: f64, end: &RunEnd) -> Result<PathBuf, String> {
-        let plugin = Choice::resolve(&scenario.swarm_algorithm_type, None).map_err(|e| format!("{e:#}"))?;
+    fn write_run(
+        &self,
+        out: &Path,
+        scenario: &Scenario,
+        world: &World,
+        wall_s: f64,
+        end: &RunEnd,
+    ) -> Result<PathBuf, String> {
+        let plugin =
+            Choice::resolve(&scenario.swarm_algorithm_type, None).map_err(|e| format!("{e:#}"))?;
         let cpu_s = thread_cpu_s() - CPU0.with(Cell::get);
         let error = match end {
             RunEnd::Completed => None,
-            RunEnd::Stopped { time_s } => Some(format!("stopped from the studio at t = {time_s} s")),
+            RunEnd::Stopped { time_s } => {
+                Some(format!("stopped from the studio at t = {time_s} s"))
+            }
             RunEnd::Fault(e) => Some(e.clone()),
         };
         let error = error.as_ref().map(|e| e as &dyn std::fmt::Display);
-        crate::sim::write_outputs(out, scenario, world, &plugin, wall_s, cpu_s, error).map_err(|e| format!("{e:#}"))
+        crate::sim::write_outputs(out, scenario, world, &plugin, wall_s, cpu_s, error)
+            .map_err(|e| format!("{e:#}"))
     }
 }
 
@@ -92,8 +104,14 @@ pub fn run(args: StudioArgs) -> Result<()> {
         None if !args.bind.ip().is_loopback() => Some(coflyers_studio::config::generate_token()?),
         None => None,
     };
-    std::fs::create_dir_all(&args.runs).with_context(|| format!("creating {}", args.runs.display()))?;
-    let config = StudioConfig { bind: args.bind, token, configs_dir: args.configs, runs_dir: args.runs };
+    std::fs::create_dir_all(&args.runs)
+        .with_context(|| format!("creating {}", args.runs.display()))?;
+    let config = StudioConfig {
+        bind: args.bind,
+        token,
+        configs_dir: args.configs,
+        runs_dir: args.runs,
+    };
     coflyers_studio::serve(config, Arc::new(CliBackend), |studio| {
         println!("coflyers studio: open {}", studio.url());
         println!("(Ctrl-C stops it)");

@@ -17,6 +17,8 @@ use flight::{Flight, Link, Proc, repo, scenario};
 struct StudioProc {
     child: Child,
     url: String,
+    /// Kept open so the studio's later output does not hit a closed pipe.
+    _stdout: BufReader<std::process::ChildStdout>,
 }
 
 impl StudioProc {
@@ -38,7 +40,11 @@ impl StudioProc {
             .strip_prefix("coflyers studio: open ")
             .unwrap_or_else(|| panic!("first line: {line:?}"))
             .to_string();
-        StudioProc { child, url }
+        StudioProc {
+            child,
+            url,
+            _stdout: out,
+        }
     }
 
     fn addr(&self) -> SocketAddr {
@@ -62,7 +68,10 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -> (u16,
     s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     let mut req = format!("{method} {path} HTTP/1.0\r\nHost: localhost\r\n");
     if let Some(b) = body {
-        req += &format!("Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{b}", b.len());
+        req += &format!(
+            "Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{b}",
+            b.len()
+        );
     } else {
         req += "\r\n";
     }
@@ -70,14 +79,22 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -> (u16,
     let mut raw = String::new();
     s.read_to_string(&mut raw).unwrap();
     let status = raw.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let body = raw.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    let body = raw
+        .split_once("\r\n\r\n")
+        .map(|(_, b)| b.to_string())
+        .unwrap_or_default();
     (status, body)
 }
 
 #[test]
 fn off_loopback_a_token_is_generated_printed_and_required() {
     let s = StudioProc::start(&["--bind", "0.0.0.0:0"]);
-    let token = s.url.split_once("?token=").expect("the URL carries the token").1.to_string();
+    let token = s
+        .url
+        .split_once("?token=")
+        .expect("the URL carries the token")
+        .1
+        .to_string();
     assert_eq!(token.len(), 32, "{}", s.url);
     assert!(token.bytes().all(|b| b.is_ascii_hexdigit()));
     assert_eq!(http(s.addr(), "GET", "/", None).0, 401);
@@ -85,7 +102,12 @@ fn off_loopback_a_token_is_generated_printed_and_required() {
     let (status, page) = http(s.addr(), "GET", &format!("/?token={token}"), None);
     assert_eq!(status, 200);
     assert!(page.contains("coflyers studio"));
-    let (status, _) = http(s.addr(), "GET", &format!("/api/scenarios?token={token}"), None);
+    let (status, _) = http(
+        s.addr(),
+        "GET",
+        &format!("/api/scenarios?token={token}"),
+        None,
+    );
     assert_eq!(status, 200);
 }
 
@@ -94,14 +116,31 @@ fn a_refused_value_gets_the_message_coflyers_sim_prints() {
     let runs = tempfile::tempdir().unwrap();
     let sim = Command::new(env!("CARGO_BIN_EXE_coflyers"))
         .current_dir(repo())
-        .args(["sim", "configs/pso.toml", "--set", "swarm.pso.c_local=1000", "--quiet"])
+        .args([
+            "sim",
+            "configs/pso.toml",
+            "--set",
+            "swarm.pso.c_local=1000",
+            "--quiet",
+        ])
         .output()
         .unwrap();
     assert!(!sim.status.success());
     let cli = String::from_utf8_lossy(&sim.stderr);
-    let cli = cli.lines().find_map(|l| l.strip_prefix("error: ")).expect("an error line").to_string();
+    let cli = cli
+        .lines()
+        .find_map(|l| l.strip_prefix("error: "))
+        .expect("an error line")
+        .to_string();
     let runs_arg = runs.path().display().to_string();
-    let s = StudioProc::start(&["--bind", "127.0.0.1:0", "--configs", "configs", "--runs", &runs_arg]);
+    let s = StudioProc::start(&[
+        "--bind",
+        "127.0.0.1:0",
+        "--configs",
+        "configs",
+        "--runs",
+        &runs_arg,
+    ]);
     let body = r#"{"source":{"kind":"shipped","name":"pso.toml"},"set":[{"key":"swarm.pso.c_local","value":"1000"}]}"#;
     let (status, reply) = http(s.addr(), "POST", "/api/sim/start", Some(body));
     assert_eq!(status, 400, "{reply}");
@@ -111,14 +150,17 @@ fn a_refused_value_gets_the_message_coflyers_sim_prints() {
 
 /// target/studio-screenshots/.
 fn screenshots() -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| repo().join("target"));
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target"));
     target.join("studio-screenshots")
 }
 
 /// Runs the browser script in `mode` with `args`; panics with its output on failure.
 fn browser(mode: &str, url: &str, args: &[&str]) {
     assert!(
-        std::path::Path::new("/usr/bin/chromium").exists() && std::path::Path::new("/usr/bin/chromedriver").exists(),
+        std::path::Path::new("/usr/bin/chromium").exists()
+            && std::path::Path::new("/usr/bin/chromedriver").exists(),
         "the browser tests need Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
     );
     let py = coflyers_testkit::python::python_with("selenium", "selenium==4.49.0");
@@ -131,9 +173,16 @@ fn browser(mode: &str, url: &str, args: &[&str]) {
         .args(args)
         .output()
         .unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     eprintln!("{text}");
-    assert!(out.status.success() && text.contains("PASS"), "browser test `{mode}` failed:\n{text}");
+    assert!(
+        out.status.success() && text.contains("PASS"),
+        "browser test `{mode}` failed:\n{text}"
+    );
 }
 
 #[test]
@@ -142,8 +191,16 @@ fn in_chromium_a_run_is_watched_live_and_rendered() {
     let runs_arg = runs.path().display().to_string();
     let s = StudioProc::start(&["--bind", "127.0.0.1:0", "--runs", &runs_arg]);
     browser("simulate", &s.url, &[]);
-    let run = std::fs::read_dir(runs.path()).unwrap().flatten().next().expect("a run directory").path();
-    assert!(run.join("animation.gif").is_file(), "the studio rendered the GIF into the run directory");
+    let run = std::fs::read_dir(runs.path())
+        .unwrap()
+        .flatten()
+        .next()
+        .expect("a run directory")
+        .path();
+    assert!(
+        run.join("animation.gif").is_file(),
+        "the studio rendered the GIF into the run directory"
+    );
 }
 
 #[test]
@@ -153,15 +210,29 @@ fn in_chromium_the_flight_page_lands_a_flying_commander() {
     // No --socket: the commander listens at its name's default socket, as the page attaches.
     let name = f.fleet_file.clone();
     let args: Vec<String> = [
-        "fly", &name.display().to_string(), &scenario().display().to_string(),
-        "--log", &f.log.display().to_string(), "--realtime", "off", "--quiet", "--airborne", "--set", "number=16",
+        "fly",
+        &name.display().to_string(),
+        &scenario().display().to_string(),
+        "--log",
+        &f.log.display().to_string(),
+        "--realtime",
+        "off",
+        "--quiet",
+        "--airborne",
+        "--set",
+        "number=16",
     ]
     .iter()
     .map(|s| s.to_string())
     .collect();
     let commander = Proc::spawn_args("commander", f.dir.path(), &args);
     let tag = std::fs::read_to_string(&f.fleet_file).unwrap();
-    let tag = tag.lines().find_map(|l| l.strip_prefix("name = \"")).unwrap().trim_end_matches('"').to_string();
+    let tag = tag
+        .lines()
+        .find_map(|l| l.strip_prefix("name = \""))
+        .unwrap()
+        .trim_end_matches('"')
+        .to_string();
     let s = StudioProc::start(&["--bind", "127.0.0.1:0"]);
     browser("flight", &s.url, &[&tag, "16"]);
     drop(commander);

@@ -3,6 +3,7 @@
 use coflyers_abi::AgentObservation;
 use coflyers_sim::map::Map;
 use coflyers_sim::record::SceneTerrain;
+use coflyers_sim::scenario::Scenario;
 use coflyers_sim::world::World;
 use serde_json::{Value, json};
 
@@ -41,7 +42,16 @@ fn terrain_json(t: &SceneTerrain) -> Value {
 
 /// The obstacles (not the range walls) with their faces, arena, terrain and run facts.
 pub fn scene(world: &World) -> Value {
-    let map = world.map();
+    scene_of(
+        world.map(),
+        world.scenario(),
+        world.total_steps(),
+        &world.metrics().names,
+    )
+}
+
+/// The same for a map built from a scenario before any run (the form's preview).
+pub fn scene_of(map: &Map, s: &Scenario, total_steps: u64, metric_names: &[String]) -> Value {
     let total: usize = map.faces.len();
     let stride = total.div_ceil(MAX_SCENE_FACES).max(1);
     let obstacles: Vec<Value> = map
@@ -55,15 +65,23 @@ pub fn scene(world: &World) -> Value {
         })
         .collect();
     let a = &map.arena;
-    let s = world.scenario();
-    let terrain = world.scene().terrain.as_ref().map(terrain_json);
+    let terrain = map.terrain().map(|t| {
+        terrain_json(&SceneTerrain::downsampled(
+            t.rows(),
+            t.cols(),
+            t.heights_m(),
+            t.cell_position_m(0, 0),
+            [t.cell_m()[0], t.cell_m()[1]],
+            SceneTerrain::MAX_SIDE,
+        ))
+    });
     json!({
         "name": s.name, "number": s.number, "algorithm": s.swarm_algorithm_type,
-        "time_max_s": s.time_max, "total_steps": world.total_steps(),
+        "time_max_s": s.time_max, "total_steps": total_steps,
         "arena": {"min_m": a.min_m.map(mm), "max_m": a.max_m.map(mm),
                   "walled_axes": a.walled_axes, "periodic_axes": a.periodic_axes},
         "obstacles": obstacles, "terrain": terrain,
-        "metric_names": world.metrics().names,
+        "metric_names": metric_names,
     })
 }
 
@@ -77,8 +95,12 @@ pub fn moved_obstacles(world: &World, last: &mut Vec<[f64; 6]>) -> Vec<Value> {
             continue;
         }
         let pose = [
-            o.position_m[0], o.position_m[1], o.position_m[2],
-            o.rotation_rad[0], o.rotation_rad[1], o.rotation_rad[2],
+            o.position_m[0],
+            o.position_m[1],
+            o.position_m[2],
+            o.rotation_rad[0],
+            o.rotation_rad[1],
+            o.rotation_rad[2],
         ];
         if pose != last[k] {
             last[k] = pose;
@@ -89,7 +111,12 @@ pub fn moved_obstacles(world: &World, last: &mut Vec<[f64; 6]>) -> Vec<Value> {
 }
 
 /// One frame: time, progress, positions (x, y, z per drone, flat) and new metric rows.
-pub fn frame(world: &World, agents: &[AgentObservation], metric_rows: Vec<Value>, moved: Vec<Value>) -> Value {
+pub fn frame(
+    world: &World,
+    agents: &[AgentObservation],
+    metric_rows: Vec<Value>,
+    moved: Vec<Value>,
+) -> Value {
     let pos: Vec<Value> = agents.iter().flat_map(|a| a.position_m.map(mm)).collect();
     json!({
         "t_s": world.time_s(), "step": world.steps_done(), "total_steps": world.total_steps(),
@@ -103,7 +130,11 @@ pub fn metric_rows(world: &World, from: usize) -> Vec<Value> {
     (from..m.len())
         .map(|k| {
             let mut row = vec![json!(m.times_s[k])];
-            row.extend(m.row(k).iter().map(|&v| if v.is_finite() { json!(v) } else { Value::Null }));
+            row.extend(
+                m.row(k)
+                    .iter()
+                    .map(|&v| if v.is_finite() { json!(v) } else { Value::Null }),
+            );
             Value::Array(row)
         })
         .collect()

@@ -11,9 +11,14 @@ use serde::Deserialize;
 #[derive(Clone, Debug, Deserialize)]
 #[serde(tag = "op", rename_all = "snake_case", deny_unknown_fields)]
 pub enum FlightRequest {
-    Flight { command: FlightCommand, drones: Drones },
+    Flight {
+        command: FlightCommand,
+        drones: Drones,
+    },
     Swap(PluginRequest),
-    SetParams { params: Vec<(String, f64)> },
+    SetParams {
+        params: Vec<(String, f64)>,
+    },
 }
 
 /// The socket of the commander called `name` (the fleet file's `[commander] name`); names are
@@ -21,9 +26,13 @@ pub enum FlightRequest {
 pub fn socket_of(name: &str) -> Result<PathBuf, String> {
     let ok = !name.is_empty()
         && name.len() <= 64
-        && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
     if !ok {
-        return Err(format!("`{name}`: a commander name is 1–64 of A-Z, a-z, 0-9, `-`, `_`"));
+        return Err(format!(
+            "`{name}`: a commander name is 1–64 of A-Z, a-z, 0-9, `-`, `_`"
+        ));
     }
     Ok(default_socket_path(name))
 }
@@ -47,9 +56,9 @@ pub fn send(name: &str, request: &FlightRequest) -> Result<serde_json::Value, St
             .flight(*command, drones)
             .map(|()| serde_json::Value::Null),
         FlightRequest::Swap(r) => client.swap(r).map(|g| serde_json::json!(g)),
-        FlightRequest::SetParams { params } => client
-            .set_params(params)
-            .map(|()| serde_json::Value::Null),
+        FlightRequest::SetParams { params } => {
+            client.set_params(params).map(|()| serde_json::Value::Null)
+        }
     }
     .map_err(|e| e.to_string())
 }

@@ -72,8 +72,15 @@ fn walk(table: &toml::Table, prefix: &str, depth: usize, out: &mut Vec<Field>) {
         if out.len() >= MAX_FIELDS {
             return;
         }
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        let group = key.split_once('.').map_or("general", |(g, _)| g).to_string();
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let group = key
+            .split_once('.')
+            .map_or("general", |(g, _)| g)
+            .to_string();
         let kind = match v {
             toml::Value::Table(t) => {
                 walk(t, &key, depth + 1, out);
@@ -102,7 +109,14 @@ fn walk(table: &toml::Table, prefix: &str, depth: usize, out: &mut Vec<Field>) {
 /// The unit a key's name carries (`_m`, `_mps`, `_s`, `sample_time_*`, `time_*`).
 fn unit_of(key: &str) -> Option<String> {
     let last = key.rsplit('.').next().unwrap_or(key);
-    let suffixes = [("_mps2", "m/s²"), ("_mps", "m/s"), ("_rad", "rad"), ("_deg", "°"), ("_m", "m"), ("_s", "s")];
+    let suffixes = [
+        ("_mps2", "m/s²"),
+        ("_mps", "m/s"),
+        ("_rad", "rad"),
+        ("_deg", "°"),
+        ("_m", "m"),
+        ("_s", "s"),
+    ];
     for (s, u) in suffixes {
         if last.ends_with(s) {
             return Some(u.into());

@@ -36,9 +36,18 @@ const STYLE_CSS: &str = include_str!("assets/style.css");
 pub fn router(state: AppState) -> Router {
     let token = state.config.token.as_deref().map(Arc::<str>::from);
     Router::new()
-        .route("/", get(|| async { asset("text/html; charset=utf-8", INDEX_HTML) }))
-        .route("/app.js", get(|| async { asset("text/javascript", APP_JS) }))
-        .route("/views.js", get(|| async { asset("text/javascript", VIEWS_JS) }))
+        .route(
+            "/",
+            get(|| async { asset("text/html; charset=utf-8", INDEX_HTML) }),
+        )
+        .route(
+            "/app.js",
+            get(|| async { asset("text/javascript", APP_JS) }),
+        )
+        .route(
+            "/views.js",
+            get(|| async { asset("text/javascript", VIEWS_JS) }),
+        )
         .route("/style.css", get(|| async { asset("text/css", STYLE_CSS) }))
         .route("/api/info", get(info))
         .route("/api/scenarios", get(shipped))
@@ -53,13 +62,25 @@ pub fn router(state: AppState) -> Router {
         .route("/api/runs/{name}/render", post(run_render))
         .route("/api/flight/{name}/status", get(flight_status))
         .route("/api/flight/{name}", post(flight_send))
-        .layer(DefaultBodyLimit::max(scenarios::MAX_UPLOAD_BYTES * 2 + 65536))
-        .layer(axum::middleware::from_fn_with_state(token, crate::auth::require_token))
+        .layer(DefaultBodyLimit::max(
+            scenarios::MAX_UPLOAD_BYTES * 2 + 65536,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
+            token,
+            crate::auth::require_token,
+        ))
         .with_state(state)
 }
 
 fn asset(mime: &'static str, body: &'static str) -> Response {
-    ([(header::CONTENT_TYPE, mime), (header::CACHE_CONTROL, "no-cache")], body).into_response()
+    (
+        [
+            (header::CONTENT_TYPE, mime),
+            (header::CACHE_CONTROL, "no-cache"),
+        ],
+        body,
+    )
+        .into_response()
 }
 
 /// A 4xx with `{"error": message}`.
@@ -71,10 +92,15 @@ fn bad(message: impl Into<String>) -> Response {
     refuse(StatusCode::BAD_REQUEST, message)
 }
 
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, Response> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .map_err(|e| refuse(StatusCode::INTERNAL_SERVER_ERROR, format!("worker failed: {e}")))
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, Response> {
+    tokio::task::spawn_blocking(f).await.map_err(|e| {
+        refuse(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            format!("worker failed: {e}"),
+        )
+    })
 }
 
 async fn info(State(s): State<AppState>) -> Response {
@@ -126,13 +152,20 @@ fn form_of(s: &AppState, req: &WithValues) -> Result<Value, String> {
             .map(|v| v.value.clone())
             .or_else(|| {
                 text.text.parse::<toml::Table>().ok().and_then(|t| {
-                    t.get("swarm_algorithm_type").and_then(|v| v.as_str()).map(str::to_string)
+                    t.get("swarm_algorithm_type")
+                        .and_then(|v| v.as_str())
+                        .map(str::to_string)
                 })
             })
             .unwrap_or_default(),
     };
     let plugin = plugins.iter().find(|p| p.name == algorithm);
     let fields = form::fields(&text.text, plugin)?;
+    // A preview of the map (no run yet); a map that cannot be built shows nothing.
+    let preview = loaded.as_ref().ok().and_then(|sc| {
+        let map = coflyers_sim::map::Map::from_params(&sc.map).ok()?;
+        Some(crate::events::scene_of(&map, sc, 0, &[]))
+    });
     let summary = loaded.as_ref().ok().map(|sc| {
         json!({"name": sc.name, "number": sc.number, "algorithm": sc.swarm_algorithm_type,
                "time_max_s": sc.time_max})
@@ -141,7 +174,7 @@ fn form_of(s: &AppState, req: &WithValues) -> Result<Value, String> {
         "label": text.label.display().to_string(), "fields": fields, "notes": text.notes,
         "plugins": plugins.iter().map(|p| p.name.clone()).collect::<Vec<_>>(),
         "algorithm": algorithm, "scenario": summary, "error": loaded.err(),
-        "toml": text.text,
+        "toml": text.text, "preview": preview,
     }))
 }
 
@@ -158,7 +191,13 @@ async fn sim_start(State(s): State<AppState>, Json(req): Json<WithValues>) -> Re
         let text = scenarios::read(&req.source, &s.config.configs_dir, &s.backend.plugins())?;
         let scenario = scenarios::load(&text, &req.set)?;
         let id = s.hub.next_id();
-        let run = sim_run::start(id, scenario, req.speed, Arc::clone(&s.backend), s.config.runs_dir.clone())?;
+        let run = sim_run::start(
+            id,
+            scenario,
+            req.speed,
+            Arc::clone(&s.backend),
+            s.config.runs_dir.clone(),
+        )?;
         s.hub.replace(run);
         Ok::<_, String>(id)
     })
@@ -187,7 +226,11 @@ async fn sim_control(State(s): State<AppState>, Json(req): Json<ControlReq>) -> 
         "resume" => run.set_paused(false),
         "stop" => run.stop(),
         "speed" => run.set_speed(req.speed.unwrap_or(0.0)),
-        other => return bad(format!("`{other}`: the actions are pause, resume, stop, speed")),
+        other => {
+            return bad(format!(
+                "`{other}`: the actions are pause, resume, stop, speed"
+            ));
+        }
     }
     Json(json!({"run": run.id, "ended": run.ended()})).into_response()
 }
@@ -235,7 +278,9 @@ async fn sim_events(State(s): State<AppState>) -> Response {
             }
         }
     });
-    Sse::new(stream).keep_alive(KeepAlive::default()).into_response()
+    Sse::new(stream)
+        .keep_alive(KeepAlive::default())
+        .into_response()
 }
 
 async fn runs_list(State(s): State<AppState>) -> Response {
@@ -264,19 +309,30 @@ fn mime_of(file: &str) -> &'static str {
     }
 }
 
-async fn run_file(State(s): State<AppState>, UrlPath((name, file)): UrlPath<(String, String)>) -> Response {
+async fn run_file(
+    State(s): State<AppState>,
+    UrlPath((name, file)): UrlPath<(String, String)>,
+) -> Response {
     let path = match runs::run_file(&s.config.runs_dir, &name, &file) {
         Ok(p) => p,
         Err(e) => return refuse(StatusCode::NOT_FOUND, e),
     };
     match tokio::fs::read(&path).await {
         Ok(bytes) => {
-            let disposition = if file.ends_with(".gif") || file.ends_with(".mcap") || file.ends_with(".csv") {
-                format!("inline; filename=\"{name}-{file}\"")
-            } else {
-                "inline".into()
-            };
-            ([(header::CONTENT_TYPE, mime_of(&file).to_string()), (header::CONTENT_DISPOSITION, disposition)], bytes).into_response()
+            let disposition =
+                if file.ends_with(".gif") || file.ends_with(".mcap") || file.ends_with(".csv") {
+                    format!("inline; filename=\"{name}-{file}\"")
+                } else {
+                    "inline".into()
+                };
+            (
+                [
+                    (header::CONTENT_TYPE, mime_of(&file).to_string()),
+                    (header::CONTENT_DISPOSITION, disposition),
+                ],
+                bytes,
+            )
+                .into_response()
         }
         Err(e) => refuse(StatusCode::NOT_FOUND, format!("{}: {e}", path.display())),
     }
@@ -302,7 +358,10 @@ async fn run_render(
         Err(e) => return bad(e),
     };
     let result = blocking(move || {
-        let opts = render::RenderOptions { view, ..render::RenderOptions::default() };
+        let opts = render::RenderOptions {
+            view,
+            ..render::RenderOptions::default()
+        };
         let out = dir.join(render::DEFAULT_FILE);
         render::render_run(&dir, &out, &opts).map(|r| (out, r))
     })
@@ -326,7 +385,10 @@ async fn flight_status(UrlPath(name): UrlPath<String>) -> Response {
     }
 }
 
-async fn flight_send(UrlPath(name): UrlPath<String>, Json(req): Json<flight::FlightRequest>) -> Response {
+async fn flight_send(
+    UrlPath(name): UrlPath<String>,
+    Json(req): Json<flight::FlightRequest>,
+) -> Response {
     match blocking(move || flight::send(&name, &req)).await {
         Ok(Ok(v)) => Json(json!({"ok": true, "result": v})).into_response(),
         Ok(Err(e)) => refuse(StatusCode::BAD_GATEWAY, e),

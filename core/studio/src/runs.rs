@@ -56,12 +56,14 @@ pub fn entry(runs_dir: &Path, name: &str) -> Result<RunEntry, String> {
         .map_err(|e| format!("{}: {e}", dir.display()))?
         .flatten()
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|f| {
-            plain(f) && f.rsplit_once('.').is_some_and(|(_, e)| SERVED.contains(&e))
-        })
+        .filter(|f| plain(f) && f.rsplit_once('.').is_some_and(|(_, e)| SERVED.contains(&e)))
         .collect();
     files.sort();
-    Ok(RunEntry { name: name.to_string(), summary, files })
+    Ok(RunEntry {
+        name: name.to_string(),
+        summary,
+        files,
+    })
 }
 
 /// Every run directory, newest name first (names end in a UTC timestamp).

@@ -82,20 +82,34 @@ fn plain_file_name(name: &str) -> bool {
 /// Reads a source into TOML text. Shipped names are plain file names of `configs_dir` (no
 /// path); uploads are bounded by [`MAX_UPLOAD_BYTES`].
 /// An XML is imported as `coflyers import` does, knowing the `plugins`' parameter names.
-pub fn read(source: &Source, configs_dir: &Path, plugins: &[PluginInfo]) -> Result<ScenarioText, String> {
+pub fn read(
+    source: &Source,
+    configs_dir: &Path,
+    plugins: &[PluginInfo],
+) -> Result<ScenarioText, String> {
     match source {
         Source::Shipped { name } => {
             if !plain_file_name(name) || !name.ends_with(".toml") {
-                return Err(format!("`{name}`: not a scenario file name of the configs directory"));
+                return Err(format!(
+                    "`{name}`: not a scenario file name of the configs directory"
+                ));
             }
             let label = configs_dir.join(name);
-            let text = std::fs::read_to_string(&label)
-                .map_err(|e| format!("{}: {e}", label.display()))?;
-            Ok(ScenarioText { label, text, notes: Vec::new() })
+            let text =
+                std::fs::read_to_string(&label).map_err(|e| format!("{}: {e}", label.display()))?;
+            Ok(ScenarioText {
+                label,
+                text,
+                notes: Vec::new(),
+            })
         }
         Source::Toml { name, text } => {
             check_upload(name, text)?;
-            Ok(ScenarioText { label: PathBuf::from(name), text: text.clone(), notes: Vec::new() })
+            Ok(ScenarioText {
+                label: PathBuf::from(name),
+                text: text.clone(),
+                notes: Vec::new(),
+            })
         }
         Source::Xml { name, text } => {
             check_upload(name, text)?;
@@ -105,13 +119,17 @@ pub fn read(source: &Source, configs_dir: &Path, plugins: &[PluginInfo]) -> Resu
                 plugins: Some(
                     plugins
                         .iter()
-                        .map(|p| (p.name.clone(), p.params.iter().map(|q| q.name.clone()).collect()))
+                        .map(|p| {
+                            (
+                                p.name.clone(),
+                                p.params.iter().map(|q| q.name.clone()).collect(),
+                            )
+                        })
                         .collect(),
                 ),
                 ..ImportOptions::default()
             };
-            let imported = import_str(text, name, &opts)
-                .map_err(|e| error_chain(&e))?;
+            let imported = import_str(text, name, &opts).map_err(|e| error_chain(&e))?;
             Ok(ScenarioText {
                 label: PathBuf::from(format!("{stem}.toml")),
                 text: imported.toml,
@@ -143,7 +161,9 @@ pub fn load(text: &ScenarioText, set: &[SetValue]) -> Result<Scenario, String> {
     let mut overrides = Vec::with_capacity(set.len());
     for s in set {
         let spec = format!("{}={}", s.key, s.value);
-        overrides.push(Override::parse(&spec).map_err(|e| format!("--set {spec}: {}", error_chain(&e)))?);
+        overrides.push(
+            Override::parse(&spec).map_err(|e| format!("--set {spec}: {}", error_chain(&e)))?,
+        );
     }
     load_str(&text.text, Some(&text.label), &overrides).map_err(|e| error_chain(&e))
 }

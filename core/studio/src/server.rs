@@ -3,11 +3,11 @@
 use std::net::SocketAddr;
 use std::sync::Arc;
 
+use crate::StudioError;
 use crate::backend::Backend;
 use crate::config::StudioConfig;
 use crate::routes::{AppState, router};
 use crate::sim_run::Hub;
-use crate::StudioError;
 
 /// A running studio; dropping it stops the server.
 pub struct Studio {
@@ -21,18 +21,21 @@ impl Studio {
     /// Validates `config`, binds and serves in the background.
     pub fn start(config: StudioConfig, backend: Arc<dyn Backend>) -> Result<Self, StudioError> {
         config.validate()?;
-        let listener = std::net::TcpListener::bind(config.bind).map_err(|source| StudioError::Bind {
-            addr: config.bind.to_string(),
-            source,
-        })?;
+        let listener =
+            std::net::TcpListener::bind(config.bind).map_err(|source| StudioError::Bind {
+                addr: config.bind.to_string(),
+                source,
+            })?;
         let addr = listener.local_addr().map_err(|source| StudioError::Bind {
             addr: config.bind.to_string(),
             source,
         })?;
-        listener.set_nonblocking(true).map_err(|source| StudioError::Bind {
-            addr: addr.to_string(),
-            source,
-        })?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|source| StudioError::Bind {
+                addr: addr.to_string(),
+                source,
+            })?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .thread_name("studio-http")
@@ -40,7 +43,11 @@ impl Studio {
             .build()
             .map_err(StudioError::Runtime)?;
         let token = config.token.clone();
-        let state = AppState { config: Arc::new(config), backend, hub: Arc::new(Hub::default()) };
+        let state = AppState {
+            config: Arc::new(config),
+            backend,
+            hub: Arc::new(Hub::default()),
+        };
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let listener = {
             let _guard = runtime.enter();
@@ -57,7 +64,12 @@ impl Studio {
                 })
                 .await;
         });
-        Ok(Self { addr, token, shutdown: Some(tx), runtime: Some(runtime) })
+        Ok(Self {
+            addr,
+            token,
+            shutdown: Some(tx),
+            runtime: Some(runtime),
+        })
     }
 
     /// The address it listens on.
@@ -104,7 +116,11 @@ impl Drop for Studio {
 }
 
 /// Starts the studio, calls `ready` with it (to print its URL), and serves until a signal.
-pub fn serve(config: StudioConfig, backend: Arc<dyn Backend>, ready: impl FnOnce(&Studio)) -> Result<(), StudioError> {
+pub fn serve(
+    config: StudioConfig,
+    backend: Arc<dyn Backend>,
+    ready: impl FnOnce(&Studio),
+) -> Result<(), StudioError> {
     let studio = Studio::start(config, backend)?;
     ready(&studio);
     studio.wait_for_signal();

@@ -72,7 +72,11 @@ impl Run {
 
     /// Simulated seconds per wall second (0: as fast as possible).
     pub fn set_speed(&self, speed: f64) {
-        lock(&self.control).speed = if speed.is_finite() { speed.max(0.0) } else { 0.0 };
+        lock(&self.control).speed = if speed.is_finite() {
+            speed.max(0.0)
+        } else {
+            0.0
+        };
     }
 
     /// Moves the PSO target (the dynamic models with id 0) at the next step.
@@ -159,9 +163,17 @@ struct Pace {
     moved: Vec<[f64; 6]>,
     anchor: Instant,
     anchor_t_s: f64,
+    last_frame: Instant,
+    speed: f64,
 }
 
-fn fly(run: &Run, mut world: World, scenario: &Scenario, backend: &dyn Backend, runs_dir: &std::path::Path) {
+fn fly(
+    run: &Run,
+    mut world: World,
+    scenario: &Scenario,
+    backend: &dyn Backend,
+    runs_dir: &std::path::Path,
+) {
     let wall0 = Instant::now();
     let scene = events::scene(&world);
     run.publish(|log| {
@@ -175,6 +187,8 @@ fn fly(run: &Run, mut world: World, scenario: &Scenario, backend: &dyn Backend, 
         moved: Vec::new(),
         anchor: Instant::now(),
         anchor_t_s: 0.0,
+        last_frame: Instant::now(),
+        speed: f64::NAN,
     };
     let end = loop {
         let (paused, stop, speed, target) = {
@@ -182,19 +196,32 @@ fn fly(run: &Run, mut world: World, scenario: &Scenario, backend: &dyn Backend, 
             (c.paused, c.stop, c.speed, c.target_xy_m.take())
         };
         if stop {
-            break RunEnd::Stopped { time_s: world.time_s() };
+            break RunEnd::Stopped {
+                time_s: world.time_s(),
+            };
         }
         if let Some(xy) = target {
             move_target(&mut world, xy);
         }
-        if paused {
-            std::thread::sleep(Duration::from_millis(30));
+        if paused || speed != pace.speed {
+            // Pacing restarts from here after a pause or a change of speed.
+            pace.speed = speed;
             pace.anchor = Instant::now();
             pace.anchor_t_s = world.time_s();
+        }
+        if paused {
+            std::thread::sleep(Duration::from_millis(30));
             continue;
         }
         match advance(&mut world, speed, &pace) {
-            Ok(true) => emit_frame(run, &world, &mut pace),
+            Ok(true) => {
+                // Paced runs catch up step by step: frames still come at most every period.
+                let since = pace.last_frame.elapsed();
+                if speed > 0.0 && since < FRAME_PERIOD {
+                    std::thread::sleep(FRAME_PERIOD - since);
+                }
+                emit_frame(run, &world, &mut pace);
+            }
             Ok(false) => break RunEnd::Completed,
             Err(e) => break RunEnd::Fault(e),
         }
@@ -252,11 +279,14 @@ fn wait_for_wall(world: &World, speed: f64, pace: &Pace) {
     let due_s = (world.time_s() - pace.anchor_t_s) / speed;
     let ahead = due_s - pace.anchor.elapsed().as_secs_f64();
     if ahead > 0.0 {
-        std::thread::sleep(Duration::from_secs_f64(ahead.min(FRAME_PERIOD.as_secs_f64())));
+        std::thread::sleep(Duration::from_secs_f64(
+            ahead.min(FRAME_PERIOD.as_secs_f64()),
+        ));
     }
 }
 
 fn emit_frame(run: &Run, world: &World, pace: &mut Pace) {
+    pace.last_frame = Instant::now();
     world.motion().observe(&mut pace.agents);
     let rows = events::metric_rows(world, pace.metrics_sent);
     pace.metrics_sent = world.metrics().len();
@@ -266,7 +296,8 @@ fn emit_frame(run: &Run, world: &World, pace: &mut Pace) {
         log.metrics.extend(rows);
         if let Some(moved) = frame["moved"].as_array() {
             for m in moved {
-                log.moved.insert(m["index"].as_u64().unwrap_or(u64::MAX), m.clone());
+                log.moved
+                    .insert(m["index"].as_u64().unwrap_or(u64::MAX), m.clone());
             }
         }
         let e = event("frame", &frame);
@@ -276,7 +307,12 @@ fn emit_frame(run: &Run, world: &World, pace: &mut Pace) {
     });
 }
 
-fn end_event(world: &World, end: &RunEnd, written: Result<PathBuf, String>, runs_dir: &std::path::Path) -> Value {
+fn end_event(
+    world: &World,
+    end: &RunEnd,
+    written: Result<PathBuf, String>,
+    runs_dir: &std::path::Path,
+) -> Value {
     let avg = world.averages();
     let (state, message) = match end {
         RunEnd::Completed => ("completed", String::new()),
@@ -285,7 +321,10 @@ fn end_event(world: &World, end: &RunEnd, written: Result<PathBuf, String>, runs
     };
     let (run_dir, write_error) = match written {
         Ok(dir) => (
-            dir.strip_prefix(runs_dir).unwrap_or(&dir).display().to_string(),
+            dir.strip_prefix(runs_dir)
+                .unwrap_or(&dir)
+                .display()
+                .to_string(),
             None,
         ),
         Err(e) => (String::new(), Some(e)),
@@ -308,7 +347,9 @@ pub struct Hub {
 impl Hub {
     /// A fresh run id.
     pub fn next_id(&self) -> u64 {
-        self.next_id.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1
+        self.next_id
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            + 1
     }
 
     /// The current run.

@@ -83,6 +83,10 @@ async function loadForm() {
     $("scenario-label").textContent = f.label + (f.scenario ? ` — ${f.scenario.number} drones, ${f.scenario.time_max_s} s` : "");
     $("notes").innerHTML = (f.notes || []).slice(0, 6).map(n => "· " + esc(n)).join("<br>");
     if (f.error) showError("sim-error", f.error);
+    if (f.preview && !running) {
+      model = new S.SceneModel(f.preview); positions = null; simT = null; trails.reset();
+      topView.sticky.reset(); three.sticky.reset(); dirty = true;
+    }
     renderForm();
   } catch (e) { showError("sim-error", e.message); }
 }

@@ -57,7 +57,13 @@ pub struct RenderOptions {
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        Self { view: View::Both, panel_px: 480, max_frames: 300, delay_cs: 4, trail_frames: 40 }
+        Self {
+            view: View::Both,
+            panel_px: 480,
+            max_frames: 300,
+            delay_cs: 4,
+            trail_frames: 40,
+        }
     }
 }
 
@@ -97,25 +103,44 @@ pub fn frame_indices(recorded: usize, max: usize) -> Vec<usize> {
 }
 
 /// Renders the run in `run_dir` into the GIF `out`.
-pub fn render_run(run_dir: &Path, out: &Path, opts: &RenderOptions) -> Result<Rendered, RenderError> {
+pub fn render_run(
+    run_dir: &Path,
+    out: &Path,
+    opts: &RenderOptions,
+) -> Result<Rendered, RenderError> {
     if opts.panel_px < 120 || opts.panel_px > MAX_PANEL_PX {
-        return Err(RenderError::Options(format!("panel size {} px: between 120 and {MAX_PANEL_PX}", opts.panel_px)));
+        return Err(RenderError::Options(format!(
+            "panel size {} px: between 120 and {MAX_PANEL_PX}",
+            opts.panel_px
+        )));
     }
     let run = run_data::read(run_dir)?;
     let bounds = Bounds::of(&run);
     let panels: Vec<Panel> = match opts.view {
         View::Top => vec![Panel::top(&run, &bounds, opts.panel_px)],
         View::ThreeD => vec![Panel::three_d(&run, &bounds, opts.panel_px)],
-        View::Both => vec![Panel::top(&run, &bounds, opts.panel_px), Panel::three_d(&run, &bounds, opts.panel_px)],
+        View::Both => vec![
+            Panel::top(&run, &bounds, opts.panel_px),
+            Panel::three_d(&run, &bounds, opts.panel_px),
+        ],
     };
     let (w, h) = (opts.panel_px * panels.len(), opts.panel_px);
     let indices = frame_indices(run.len(), opts.max_frames);
-    let write_err = |message: String| RenderError::Write { path: out.to_path_buf(), message };
+    let write_err = |message: String| RenderError::Write {
+        path: out.to_path_buf(),
+        message,
+    };
     let tmp = out.with_extension("gif.partial");
     let file = std::fs::File::create(&tmp).map_err(|e| write_err(e.to_string()))?;
-    let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &palette::rgb())
+    let mut enc = gif::Encoder::new(
+        std::io::BufWriter::new(file),
+        w as u16,
+        h as u16,
+        &palette::rgb(),
+    )
+    .map_err(|e| write_err(e.to_string()))?;
+    enc.set_repeat(gif::Repeat::Infinite)
         .map_err(|e| write_err(e.to_string()))?;
-    enc.set_repeat(gif::Repeat::Infinite).map_err(|e| write_err(e.to_string()))?;
     let mut canvas = Canvas::new(w, h);
     for &m in &indices {
         draw_frame(&mut canvas, &panels, &run, m, opts);
@@ -127,18 +152,33 @@ pub fn render_run(run_dir: &Path, out: &Path, opts: &RenderOptions) -> Result<Re
             ..gif::Frame::default()
         };
         frame.dispose = gif::DisposalMethod::Keep;
-        enc.write_frame(&frame).map_err(|e| write_err(e.to_string()))?;
+        enc.write_frame(&frame)
+            .map_err(|e| write_err(e.to_string()))?;
     }
     drop(enc);
     std::fs::rename(&tmp, out).map_err(|e| write_err(e.to_string()))?;
-    Ok(Rendered { frames: indices.len(), width_px: w, height_px: h })
+    Ok(Rendered {
+        frames: indices.len(),
+        width_px: w,
+        height_px: h,
+    })
 }
 
 /// Draws recorded frame `m`: each panel's background, trails, drones and the time.
-fn draw_frame(canvas: &mut Canvas, panels: &[Panel], run: &RunData, m: usize, opts: &RenderOptions) {
+fn draw_frame(
+    canvas: &mut Canvas,
+    panels: &[Panel],
+    run: &RunData,
+    m: usize,
+    opts: &RenderOptions,
+) {
     let first = m.saturating_sub(opts.trail_frames);
     for (k, panel) in panels.iter().enumerate() {
-        let mut c = Canvas { width: panel.background.width, height: panel.background.height, px: panel.background.px.clone() };
+        let mut c = Canvas {
+            width: panel.background.width,
+            height: panel.background.height,
+            px: panel.background.px.clone(),
+        };
         for agent in 0..run.n_agents {
             let hue = (agent % palette::HUES as usize) as u8;
             let mut prev: Option<[f64; 2]> = None;

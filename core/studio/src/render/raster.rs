@@ -38,7 +38,13 @@ pub mod palette {
 
     /// The 64 × RGB table.
     pub fn rgb() -> Vec<u8> {
-        let mut p: Vec<[u8; 3]> = vec![[250, 251, 253], [224, 228, 236], [120, 126, 138], [28, 30, 40], [70, 76, 92]];
+        let mut p: Vec<[u8; 3]> = vec![
+            [250, 251, 253],
+            [224, 228, 236],
+            [120, 126, 138],
+            [28, 30, 40],
+            [70, 76, 92],
+        ];
         for k in 0..SHADES {
             p.push(mix([62, 72, 94], [206, 214, 228], k as f64 / 15.0));
         }
@@ -62,7 +68,11 @@ pub struct Canvas {
 impl Canvas {
     /// A canvas filled with the background.
     pub fn new(width: usize, height: usize) -> Self {
-        Self { width, height, px: vec![palette::BG; width * height] }
+        Self {
+            width,
+            height,
+            px: vec![palette::BG; width * height],
+        }
     }
 
     /// Fills everything with `c`.
@@ -130,11 +140,33 @@ impl Canvas {
         if !p.iter().flatten().all(|v| v.is_finite()) {
             return;
         }
-        let min_x = p.iter().map(|q| q[0]).fold(f64::INFINITY, f64::min).floor().max(0.0) as i32;
-        let max_x = p.iter().map(|q| q[0]).fold(f64::NEG_INFINITY, f64::max).ceil().min(self.width as f64 - 1.0) as i32;
-        let min_y = p.iter().map(|q| q[1]).fold(f64::INFINITY, f64::min).floor().max(0.0) as i32;
-        let max_y = p.iter().map(|q| q[1]).fold(f64::NEG_INFINITY, f64::max).ceil().min(self.height as f64 - 1.0) as i32;
-        let edge = |a: [f64; 2], b: [f64; 2], x: f64, y: f64| (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
+        let min_x = p
+            .iter()
+            .map(|q| q[0])
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as i32;
+        let max_x = p
+            .iter()
+            .map(|q| q[0])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min(self.width as f64 - 1.0) as i32;
+        let min_y = p
+            .iter()
+            .map(|q| q[1])
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as i32;
+        let max_y = p
+            .iter()
+            .map(|q| q[1])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min(self.height as f64 - 1.0) as i32;
+        let edge = |a: [f64; 2], b: [f64; 2], x: f64, y: f64| {
+            (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
+        };
         let area = edge(p[0], p[1], p[2][0], p[2][1]);
         if area.abs() < 1e-9 {
             self.line(p[0], p[1], c);
@@ -144,8 +176,16 @@ impl Canvas {
         for y in min_y..=max_y {
             for x in min_x..=max_x {
                 let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
-                let w = [edge(p[1], p[2], fx, fy), edge(p[2], p[0], fx, fy), edge(p[0], p[1], fx, fy)];
-                let inside = if area > 0.0 { w.iter().all(|&v| v >= 0.0) } else { w.iter().all(|&v| v <= 0.0) };
+                let w = [
+                    edge(p[1], p[2], fx, fy),
+                    edge(p[2], p[0], fx, fy),
+                    edge(p[0], p[1], fx, fy),
+                ];
+                let inside = if area > 0.0 {
+                    w.iter().all(|&v| v >= 0.0)
+                } else {
+                    w.iter().all(|&v| v <= 0.0)
+                };
                 if inside {
                     self.px[y as usize * self.width + x as usize] = c;
                 }

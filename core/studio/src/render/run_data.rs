@@ -57,7 +57,10 @@ pub fn read(dir: &Path) -> Result<RunData, RenderError> {
 }
 
 fn bad(path: &Path, message: impl Into<String>) -> RenderError {
-    RenderError::Read { path: path.to_path_buf(), message: message.into() }
+    RenderError::Read {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
 }
 
 fn read_trajectory(path: &Path) -> Result<RunData, RenderError> {
@@ -69,7 +72,13 @@ fn read_trajectory(path: &Path) -> Result<RunData, RenderError> {
             .position(|h| h == name)
             .ok_or_else(|| bad(path, format!("no `{name}` column")))
     };
-    let (cf, ct, cx, cy, cz) = (col("frame")?, col("t_s")?, col("x_m")?, col("y_m")?, col("z_m")?);
+    let (cf, ct, cx, cy, cz) = (
+        col("frame")?,
+        col("t_s")?,
+        col("x_m")?,
+        col("y_m")?,
+        col("z_m")?,
+    );
     let mut data = RunData::default();
     let mut current: Option<u64> = None;
     let mut in_frame = 0usize;
@@ -82,7 +91,15 @@ fn read_trajectory(path: &Path) -> Result<RunData, RenderError> {
         let num = |c: usize| -> Result<f64, RenderError> {
             rec.get(c)
                 .and_then(|v| v.trim().parse::<f64>().ok())
-                .ok_or_else(|| bad(path, format!("line {line}, column {}: not a number", headers.get(c).unwrap_or("?"))))
+                .ok_or_else(|| {
+                    bad(
+                        path,
+                        format!(
+                            "line {line}, column {}: not a number",
+                            headers.get(c).unwrap_or("?")
+                        ),
+                    )
+                })
         };
         let frame = num(cf)? as u64;
         if current != Some(frame) {
@@ -106,13 +123,22 @@ fn read_trajectory(path: &Path) -> Result<RunData, RenderError> {
 }
 
 /// The first frame fixes the number of agents; every later one must match it.
-fn close_frame(data: &mut RunData, in_frame: usize, path: &Path, line: usize) -> Result<(), RenderError> {
+fn close_frame(
+    data: &mut RunData,
+    in_frame: usize,
+    path: &Path,
+    line: usize,
+) -> Result<(), RenderError> {
     if data.times_s.len() == 1 {
         data.n_agents = in_frame;
     } else if in_frame != data.n_agents {
         return Err(bad(
             path,
-            format!("frame {} (ending before line {line}) has {in_frame} rows, the first had {}", data.times_s.len() - 1, data.n_agents),
+            format!(
+                "frame {} (ending before line {line}) has {in_frame} rows, the first had {}",
+                data.times_s.len() - 1,
+                data.n_agents
+            ),
         ));
     }
     Ok(())
@@ -120,9 +146,11 @@ fn close_frame(data: &mut RunData, in_frame: usize, path: &Path, line: usize) ->
 
 fn read_scene(path: &Path, data: &mut RunData) -> Result<(), RenderError> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
-    let scenario = load_str(&text, Some(path), &[]).map_err(|e| bad(path, crate::scenarios::error_chain(&e)))?;
+    let scenario = load_str(&text, Some(path), &[])
+        .map_err(|e| bad(path, crate::scenarios::error_chain(&e)))?;
     data.name = scenario.name.clone();
-    let map = Map::from_params(&scenario.map).map_err(|e| bad(path, crate::scenarios::error_chain(&e)))?;
+    let map = Map::from_params(&scenario.map)
+        .map_err(|e| bad(path, crate::scenarios::error_chain(&e)))?;
     data.arena = map.arena;
     data.faces = map
         .obstacles
@@ -130,11 +158,20 @@ fn read_scene(path: &Path, data: &mut RunData) -> Result<(), RenderError> {
         .filter(|o| o.id != WALL_ID)
         .flat_map(|o| {
             let first = o.first_face as usize;
-            map.faces[first..first + o.face_count as usize].iter().copied()
+            map.faces[first..first + o.face_count as usize]
+                .iter()
+                .copied()
         })
         .collect();
     data.terrain = map.terrain().map(|t| {
-        SceneTerrain::downsampled(t.rows(), t.cols(), t.heights_m(), t.cell_position_m(0, 0), [t.cell_m()[0], t.cell_m()[1]], TERRAIN_SIDE)
+        SceneTerrain::downsampled(
+            t.rows(),
+            t.cols(),
+            t.heights_m(),
+            t.cell_position_m(0, 0),
+            [t.cell_m()[0], t.cell_m()[1]],
+            TERRAIN_SIDE,
+        )
     });
     Ok(())
 }

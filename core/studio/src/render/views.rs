@@ -53,7 +53,10 @@ impl Bounds {
             }
         }
         lo[2] = lo[2].min(0.0);
-        Self { min_m: lo, max_m: hi }
+        Self {
+            min_m: lo,
+            max_m: hi,
+        }
     }
 }
 
@@ -79,7 +82,10 @@ impl Fit {
     }
 
     fn px(&self, p: [f64; 2]) -> [f64; 2] {
-        [self.offset[0] + p[0] * self.scale, self.offset[1] - p[1] * self.scale]
+        [
+            self.offset[0] + p[0] * self.scale,
+            self.offset[1] - p[1] * self.scale,
+        ]
     }
 }
 
@@ -87,7 +93,11 @@ impl Fit {
 fn nice_step(span: f64) -> f64 {
     let raw = (span / 5.0).max(1e-9);
     let p = 10f64.powf(raw.log10().floor());
-    [1.0, 2.0, 5.0, 10.0].into_iter().map(|m| m * p).find(|s| *s >= raw).unwrap_or(10.0 * p)
+    [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p)
 }
 
 fn label(v: f64) -> String {
@@ -117,7 +127,11 @@ pub struct Panel {
 impl Panel {
     /// The top view of `run` in a `size × size` panel.
     pub fn top(run: &RunData, b: &Bounds, size: usize) -> Self {
-        let fit = Fit::new([b.min_m[0], b.min_m[1]], [b.max_m[0], b.max_m[1]], [size as f64; 2]);
+        let fit = Fit::new(
+            [b.min_m[0], b.min_m[1]],
+            [b.max_m[0], b.max_m[1]],
+            [size as f64; 2],
+        );
         let mut c = Canvas::new(size, size);
         let proj = move |p: [f64; 3]| fit.px([p[0], p[1]]);
         if let Some(t) = &run.terrain {
@@ -128,17 +142,32 @@ impl Panel {
                     let (hx, hy) = (t.cell_m[0] / 2.0, t.cell_m[1] / 2.0);
                     let a = fit.px([x - hx, y - hy]);
                     let z = fit.px([x + hx, y + hy]);
-                    c.rect(a[0].round() as i32, a[1].round() as i32, z[0].round() as i32, z[1].round() as i32, terrain_shade(t.height_m(r, col), lo, hi));
+                    c.rect(
+                        a[0].round() as i32,
+                        a[1].round() as i32,
+                        z[0].round() as i32,
+                        z[1].round() as i32,
+                        terrain_shade(t.height_m(r, col), lo, hi),
+                    );
                 }
             }
         }
-        grid_2d(&mut c, &fit, [b.min_m[0], b.min_m[1]], [b.max_m[0], b.max_m[1]], ["x/m", "y/m"]);
+        grid_2d(
+            &mut c,
+            &fit,
+            [b.min_m[0], b.min_m[1]],
+            [b.max_m[0], b.max_m[1]],
+            ["x/m", "y/m"],
+        );
         let mut faces: Vec<_> = run.faces.iter().collect();
         faces.sort_by(|f, g| max_z(f).total_cmp(&max_z(g)));
         for f in faces {
             c.triangle([proj(f.a_m), proj(f.b_m), proj(f.c_m)], shade(f.normal));
         }
-        Self { background: c, project: Box::new(proj) }
+        Self {
+            background: c,
+            project: Box::new(proj),
+        }
     }
 
     /// The 3-D view of `run` in a `size × size` panel.
@@ -154,7 +183,15 @@ impl Panel {
             -back * el.cos() + p[2] * el.sin()
         };
         let corners: Vec<[f64; 3]> = (0..8)
-            .map(|k| [0, 1, 2].map(|a| if k >> a & 1 == 1 { b.max_m[a] } else { b.min_m[a] }))
+            .map(|k| {
+                [0, 1, 2].map(|a| {
+                    if k >> a & 1 == 1 {
+                        b.max_m[a]
+                    } else {
+                        b.min_m[a]
+                    }
+                })
+            })
             .collect();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for q in corners.iter().map(|&p| plane(p)) {
@@ -175,20 +212,28 @@ impl Panel {
                         let [x, y] = t.cell_position_m(rr, cc);
                         [x, y, t.height_m(rr, cc)]
                     };
-                    let (p00, p01, p10, p11) = (v(r, col), v(r, col + 1), v(r + 1, col), v(r + 1, col + 1));
+                    let (p00, p01, p10, p11) =
+                        (v(r, col), v(r, col + 1), v(r + 1, col), v(r + 1, col + 1));
                     let s = terrain_shade((p00[2] + p11[2]) / 2.0, zlo, zhi);
                     tris.push(([p00, p01, p11], s));
                     tris.push(([p00, p11, p10], s));
                 }
             }
         }
-        tris.extend(run.faces.iter().map(|f| ([f.a_m, f.b_m, f.c_m], shade(f.normal))));
+        tris.extend(
+            run.faces
+                .iter()
+                .map(|f| ([f.a_m, f.b_m, f.c_m], shade(f.normal))),
+        );
         let centre_depth = |t: &[[f64; 3]; 3]| (depth(t[0]) + depth(t[1]) + depth(t[2])) / 3.0;
         tris.sort_by(|a, b| centre_depth(&a.0).total_cmp(&centre_depth(&b.0)));
         for (t, s) in &tris {
             c.triangle([proj(t[0]), proj(t[1]), proj(t[2])], *s);
         }
-        Self { background: c, project: Box::new(proj) }
+        Self {
+            background: c,
+            project: Box::new(proj),
+        }
     }
 
     /// The pixel of a point.
@@ -206,26 +251,59 @@ fn grid_2d(c: &mut Canvas, fit: &Fit, lo: [f64; 2], hi: [f64; 2], names: [&str; 
         let step = nice_step(hi[axis] - lo[axis]);
         let mut v = (lo[axis] / step).ceil() * step;
         while v <= hi[axis] + 1e-9 {
-            let (a, b) = if axis == 0 { ([v, lo[1]], [v, hi[1]]) } else { ([lo[0], v], [hi[0], v]) };
+            let (a, b) = if axis == 0 {
+                ([v, lo[1]], [v, hi[1]])
+            } else {
+                ([lo[0], v], [hi[0], v])
+            };
             let (pa, pb) = (fit.px(a), fit.px(b));
             c.line(pa, pb, palette::GRID);
             let text = label(v);
             if axis == 0 {
-                c.text(&text, (pa[0] - super::font::width(&text, 1) as f64 / 2.0) as i32, pa[1] as i32 + 5, 1, palette::AXIS);
+                c.text(
+                    &text,
+                    (pa[0] - super::font::width(&text, 1) as f64 / 2.0) as i32,
+                    pa[1] as i32 + 5,
+                    1,
+                    palette::AXIS,
+                );
             } else {
-                c.text(&text, pa[0] as i32 - super::font::width(&text, 1) - 4, pa[1] as i32 - 3, 1, palette::AXIS);
+                c.text(
+                    &text,
+                    pa[0] as i32 - super::font::width(&text, 1) - 4,
+                    pa[1] as i32 - 3,
+                    1,
+                    palette::AXIS,
+                );
             }
             v += step;
         }
     }
-    let corners = [fit.px(lo), fit.px([hi[0], lo[1]]), fit.px(hi), fit.px([lo[0], hi[1]])];
+    let corners = [
+        fit.px(lo),
+        fit.px([hi[0], lo[1]]),
+        fit.px(hi),
+        fit.px([lo[0], hi[1]]),
+    ];
     for k in 0..4 {
         c.line(corners[k], corners[(k + 1) % 4], palette::ARENA);
     }
     let br = corners[1];
-    c.text(names[0], br[0] as i32 - 18, br[1] as i32 + 16, 1, palette::AXIS);
+    c.text(
+        names[0],
+        br[0] as i32 - 18,
+        br[1] as i32 + 16,
+        1,
+        palette::AXIS,
+    );
     let tl = corners[3];
-    c.text(names[1], tl[0] as i32 - 30, tl[1] as i32 - 12, 1, palette::AXIS);
+    c.text(
+        names[1],
+        tl[0] as i32 - 30,
+        tl[1] as i32 - 12,
+        1,
+        palette::AXIS,
+    );
 }
 
 fn floor_grid(c: &mut Canvas, proj: &dyn Fn([f64; 3]) -> [f64; 2], b: &Bounds) {
@@ -248,7 +326,15 @@ fn floor_grid(c: &mut Canvas, proj: &dyn Fn([f64; 3]) -> [f64; 2], b: &Bounds) {
         for a in 0..3 {
             if k >> a & 1 == 0 {
                 let j = k | 1 << a;
-                let corner = |m: usize| [0, 1, 2].map(|d| if m >> d & 1 == 1 { b.max_m[d] } else { b.min_m[d] });
+                let corner = |m: usize| {
+                    [0, 1, 2].map(|d| {
+                        if m >> d & 1 == 1 {
+                            b.max_m[d]
+                        } else {
+                            b.min_m[d]
+                        }
+                    })
+                };
                 c.line(proj(corner(k)), proj(corner(j)), palette::ARENA);
             }
         }

@@ -101,8 +101,8 @@ def simulate(c, url):
 
     # A short PSO run, paced so that frames keep coming while we look.
     c.set_field("number", "30")
-    c.set_field("time_max", "60")
-    Select(d.find_element(By.ID, "speed")).select_by_value("20")
+    c.set_field("time_max", "100")
+    Select(d.find_element(By.ID, "speed")).select_by_value("5")
     before = c.canvas_hash("top")
     d.find_element(By.ID, "run").click()
     c.wait("the first frames", lambda: (c.js("return window.__studio && window.__studio.frames") or 0) >= 3)

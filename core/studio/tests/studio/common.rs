@@ -39,7 +39,14 @@ impl Backend for TestBackend {
                     .iter()
                     .map(|p| {
                         let s = |r: &coflyers_abi::StrRef| unsafe { r.as_str() }.to_string();
-                        ParamInfo { name: s(&p.name), unit: s(&p.unit), doc: s(&p.doc), default: p.default, lower: p.lower, upper: p.upper }
+                        ParamInfo {
+                            name: s(&p.name),
+                            unit: s(&p.unit),
+                            doc: s(&p.doc),
+                            default: p.default,
+                            lower: p.lower,
+                            upper: p.upper,
+                        }
                     })
                     .collect(),
             })
@@ -60,25 +67,50 @@ impl Backend for TestBackend {
         .map_err(|e| coflyers_studio::scenarios::error_chain(&e))
     }
 
-    fn write_run(&self, out: &Path, scenario: &Scenario, world: &World, wall_s: f64, _end: &RunEnd) -> Result<PathBuf, String> {
+    fn write_run(
+        &self,
+        out: &Path,
+        scenario: &Scenario,
+        world: &World,
+        wall_s: f64,
+        _end: &RunEnd,
+    ) -> Result<PathBuf, String> {
         write_run(out, scenario, world, wall_s)
     }
 }
 
 /// A run directory as `coflyers sim` writes it (without the CLI's extra summary keys).
-pub fn write_run(out: &Path, scenario: &Scenario, world: &World, wall_s: f64) -> Result<PathBuf, String> {
+pub fn write_run(
+    out: &Path,
+    scenario: &Scenario,
+    world: &World,
+    wall_s: f64,
+) -> Result<PathBuf, String> {
     let dir = coflyers_lab::run_dir::create(out, &scenario.name).map_err(|e| e.to_string())?;
-    std::fs::write(dir.join("scenario.toml"), scenario.to_toml_string()).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("scenario.toml"), scenario.to_toml_string())
+        .map_err(|e| e.to_string())?;
     let timing = RunTiming {
         simulated_time_s: world.time_s(),
         motion_steps: world.steps_done(),
         upper_steps: world.upper_steps() as u64,
         wall_time_s: wall_s,
     };
-    let summary = RunSummary::new(&scenario.name, scenario.seed, scenario.number, &world.averages(), timing);
+    let summary = RunSummary::new(
+        &scenario.name,
+        scenario.seed,
+        scenario.number,
+        &world.averages(),
+        timing,
+    );
     coflyers_lab::write_run(
         &dir,
-        &RunRecord { scenario: &scenario.name, trajectory: world.trajectory(), metrics: world.metrics(), scene: &world.scene(), summary: &summary },
+        &RunRecord {
+            scenario: &scenario.name,
+            trajectory: world.trajectory(),
+            metrics: world.metrics(),
+            scene: &world.scene(),
+            summary: &summary,
+        },
     )
     .map_err(|e| e.to_string())?;
     Ok(dir)
@@ -108,7 +140,8 @@ impl Reply {
     }
 
     pub fn json(&self) -> serde_json::Value {
-        serde_json::from_slice(&self.body).unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
     }
 }
 
@@ -119,13 +152,22 @@ fn connect(addr: SocketAddr) -> TcpStream {
     s
 }
 
-fn send_head(s: &mut TcpStream, method: &str, path: &str, headers: &[(&str, &str)], body: Option<&str>) {
+fn send_head(
+    s: &mut TcpStream,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Option<&str>,
+) {
     let mut req = format!("{method} {path} HTTP/1.0\r\nHost: localhost\r\n");
     for (k, v) in headers {
         req.push_str(&format!("{k}: {v}\r\n"));
     }
     if let Some(b) = body {
-        req.push_str(&format!("Content-Type: application/json\r\nContent-Length: {}\r\n", b.len()));
+        req.push_str(&format!(
+            "Content-Type: application/json\r\nContent-Length: {}\r\n",
+            b.len()
+        ));
     }
     req.push_str("\r\n");
     if let Some(b) = body {
@@ -135,15 +177,32 @@ fn send_head(s: &mut TcpStream, method: &str, path: &str, headers: &[(&str, &str
 }
 
 /// Sends a request and reads the whole response.
-pub fn request(addr: SocketAddr, method: &str, path: &str, headers: &[(&str, &str)], body: Option<&str>) -> Reply {
+pub fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Option<&str>,
+) -> Reply {
     let mut s = connect(addr);
     send_head(&mut s, method, path, headers, body);
     let mut raw = Vec::new();
     s.read_to_end(&mut raw).unwrap();
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a header block");
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("a header block");
     let head = String::from_utf8_lossy(&raw[..split]).into_owned();
-    let status = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).expect("a status code");
-    Reply { status, headers: head, body: raw[split + 4..].to_vec() }
+    let status = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .expect("a status code");
+    Reply {
+        status,
+        headers: head,
+        body: raw[split + 4..].to_vec(),
+    }
 }
 
 pub fn get(addr: SocketAddr, path: &str) -> Reply {
@@ -171,7 +230,10 @@ pub fn events_until_match(
     let mut line = String::new();
     loop {
         line.clear();
-        assert!(r.read_line(&mut line).unwrap() > 0, "the stream closed in its header");
+        assert!(
+            r.read_line(&mut line).unwrap() > 0,
+            "the stream closed in its header"
+        );
         if line == "\r\n" || line == "\n" {
             break;
         }

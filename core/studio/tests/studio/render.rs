@@ -51,20 +51,38 @@ fn drone_centroid(frame: &[u8], w: usize, panel: usize) -> [f64; 2] {
 fn the_gif_decodes_with_one_frame_per_drawn_record_and_the_drones_move() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = run_dir(tmp.path(), "vasarhelyi.toml", &["number=8", "time_max=12"]);
-    let recorded = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap().records().count() / 8;
+    let recorded = csv::Reader::from_path(dir.join("trajectory.csv"))
+        .unwrap()
+        .records()
+        .count()
+        / 8;
     let out = dir.join("animation.gif");
-    let opts = RenderOptions { view: View::Both, panel_px: 200, max_frames: 50, ..RenderOptions::default() };
+    let opts = RenderOptions {
+        view: View::Both,
+        panel_px: 200,
+        max_frames: 50,
+        ..RenderOptions::default()
+    };
     let r = render_run(&dir, &out, &opts).unwrap();
     let expected = frame_indices(recorded, 50).len();
-    assert!(expected <= 51 && expected > 10, "{recorded} recorded → {expected}");
+    assert!(
+        expected <= 51 && expected > 10,
+        "{recorded} recorded → {expected}"
+    );
     assert_eq!(r.frames, expected);
     let (w, h, frames) = decode(&out);
     assert_eq!((w, h), (400, 200));
     assert_eq!(frames.len(), expected);
-    let (a, b) = (drone_centroid(&frames[0], w, 200), drone_centroid(frames.last().unwrap(), w, 200));
+    let (a, b) = (
+        drone_centroid(&frames[0], w, 200),
+        drone_centroid(frames.last().unwrap(), w, 200),
+    );
     let moved_px = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
     // The swarm flocks at about 0.9 m/s: over 12 s its centre crosses several pixels.
-    assert!(moved_px > 3.0, "drone centroid moved {moved_px} px: {a:?} → {b:?}");
+    assert!(
+        moved_px > 3.0,
+        "drone centroid moved {moved_px} px: {a:?} → {b:?}"
+    );
     // Consecutive frames differ (time label, drones), and nothing but palette indices is used.
     assert_ne!(frames[0], frames[1]);
     assert!(frames.iter().flatten().all(|&c| c < 64));
@@ -73,15 +91,33 @@ fn the_gif_decodes_with_one_frame_per_drawn_record_and_the_drones_move() {
 #[test]
 fn obstacles_and_terrain_are_drawn_in_both_views() {
     let tmp = tempfile::tempdir().unwrap();
-    for (scenario, shade0, shades) in [("obstacles.toml", palette::OBSTACLE, palette::SHADES), ("terrain.toml", palette::TERRAIN, palette::SHADES)] {
-        let dir = run_dir(tmp.path(), scenario, &["time_max=1", "swarm_algorithm_type=vasarhelyi"]);
+    for (scenario, shade0, shades) in [
+        ("obstacles.toml", palette::OBSTACLE, palette::SHADES),
+        ("terrain.toml", palette::TERRAIN, palette::SHADES),
+    ] {
+        let dir = run_dir(
+            tmp.path(),
+            scenario,
+            &["time_max=1", "swarm_algorithm_type=vasarhelyi"],
+        );
         let out = dir.join("a.gif");
         for view in [View::Top, View::ThreeD] {
-            let opts = RenderOptions { view, panel_px: 160, max_frames: 5, ..RenderOptions::default() };
+            let opts = RenderOptions {
+                view,
+                panel_px: 160,
+                max_frames: 5,
+                ..RenderOptions::default()
+            };
             render_run(&dir, &out, &opts).unwrap();
             let (_, _, frames) = decode(&out);
-            let drawn = frames[0].iter().filter(|&&c| (shade0..shade0 + shades).contains(&c)).count();
-            assert!(drawn > 200, "{scenario} {view:?}: only {drawn} pixels of its map");
+            let drawn = frames[0]
+                .iter()
+                .filter(|&&c| (shade0..shade0 + shades).contains(&c))
+                .count();
+            assert!(
+                drawn > 200,
+                "{scenario} {view:?}: only {drawn} pixels of its map"
+            );
         }
     }
 }
@@ -90,18 +126,49 @@ fn obstacles_and_terrain_are_drawn_in_both_views() {
 fn bad_run_directories_are_errors_naming_the_file() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x.gif");
-    let e = render_run(tmp.path(), &out, &RenderOptions::default()).unwrap_err().to_string();
+    let e = render_run(tmp.path(), &out, &RenderOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("trajectory.csv"), "{e}");
-    std::fs::write(tmp.path().join("trajectory.csv"), "frame,t_s,id,x_m,y_m,z_m\n0,0,0,1,2,3\n0,0,1,1,2,3\n1,0.1,0,1,2,x\n").unwrap();
-    let e = render_run(tmp.path(), &out, &RenderOptions::default()).unwrap_err().to_string();
+    std::fs::write(
+        tmp.path().join("trajectory.csv"),
+        "frame,t_s,id,x_m,y_m,z_m\n0,0,0,1,2,3\n0,0,1,1,2,3\n1,0.1,0,1,2,x\n",
+    )
+    .unwrap();
+    let e = render_run(tmp.path(), &out, &RenderOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("line 4") && e.contains("z_m"), "{e}");
-    std::fs::write(tmp.path().join("trajectory.csv"), "frame,t_s,id,x_m,y_m,z_m\n0,0,0,1,2,3\n0,0,1,1,2,3\n1,0.1,0,1,2,3\n").unwrap();
-    let e = render_run(tmp.path(), &out, &RenderOptions::default()).unwrap_err().to_string();
+    std::fs::write(
+        tmp.path().join("trajectory.csv"),
+        "frame,t_s,id,x_m,y_m,z_m\n0,0,0,1,2,3\n0,0,1,1,2,3\n1,0.1,0,1,2,3\n",
+    )
+    .unwrap();
+    let e = render_run(tmp.path(), &out, &RenderOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("has 1 rows, the first had 2"), "{e}");
-    std::fs::write(tmp.path().join("trajectory.csv"), "frame,t_s,id,x_m,y_m,z_m\n").unwrap();
-    assert!(render_run(tmp.path(), &out, &RenderOptions::default()).unwrap_err().to_string().contains("no trajectory frame"));
-    let opts = RenderOptions { panel_px: 5000, ..RenderOptions::default() };
-    assert!(render_run(tmp.path(), &out, &opts).unwrap_err().to_string().contains("panel size"));
+    std::fs::write(
+        tmp.path().join("trajectory.csv"),
+        "frame,t_s,id,x_m,y_m,z_m\n",
+    )
+    .unwrap();
+    assert!(
+        render_run(tmp.path(), &out, &RenderOptions::default())
+            .unwrap_err()
+            .to_string()
+            .contains("no trajectory frame")
+    );
+    let opts = RenderOptions {
+        panel_px: 5000,
+        ..RenderOptions::default()
+    };
+    assert!(
+        render_run(tmp.path(), &out, &opts)
+            .unwrap_err()
+            .to_string()
+            .contains("panel size")
+    );
     assert!(!out.exists(), "no partial GIF is left");
 }
 
