@@ -167,6 +167,7 @@ struct Pace {
     speed: f64,
 }
 
+/// The run thread: publishes the scene, flies to the end, writes the run directory.
 fn fly(
     run: &Run,
     mut world: World,
@@ -190,43 +191,7 @@ fn fly(
         last_frame: Instant::now(),
         speed: f64::NAN,
     };
-    let end = loop {
-        let (paused, stop, speed, target) = {
-            let mut c = lock(&run.control);
-            (c.paused, c.stop, c.speed, c.target_xy_m.take())
-        };
-        if stop {
-            break RunEnd::Stopped {
-                time_s: world.time_s(),
-            };
-        }
-        if let Some(xy) = target {
-            move_target(&mut world, xy);
-        }
-        if paused || speed != pace.speed {
-            // Pacing restarts from here after a pause or a change of speed.
-            pace.speed = speed;
-            pace.anchor = Instant::now();
-            pace.anchor_t_s = world.time_s();
-        }
-        if paused {
-            std::thread::sleep(Duration::from_millis(30));
-            continue;
-        }
-        match advance(&mut world, speed, &pace) {
-            Ok(true) => {
-                // Paced runs catch up step by step: frames still come at most every period.
-                let since = pace.last_frame.elapsed();
-                if speed > 0.0 && since < FRAME_PERIOD {
-                    std::thread::sleep(FRAME_PERIOD - since);
-                }
-                emit_frame(run, &world, &mut pace);
-            }
-            Ok(false) => break RunEnd::Completed,
-            Err(e) => break RunEnd::Fault(e),
-        }
-        wait_for_wall(&world, speed, &pace);
-    };
+    let end = run_until_end(run, &mut world, &mut pace);
     emit_frame(run, &world, &mut pace);
     let wall_s = wall0.elapsed().as_secs_f64();
     let written = backend.write_run(runs_dir, scenario, &world, wall_s, &end);
@@ -236,6 +201,65 @@ fn fly(
         log.end = Some(e.clone());
         e
     });
+}
+
+/// What the control says for the next round.
+enum Next {
+    Stop,
+    Wait,
+    Go(f64),
+}
+
+/// Applies the page's requests (target, pause, speed) between steps.
+fn poll_control(run: &Run, world: &mut World, pace: &mut Pace) -> Next {
+    let (paused, stop, speed, target) = {
+        let mut c = lock(&run.control);
+        (c.paused, c.stop, c.speed, c.target_xy_m.take())
+    };
+    if stop {
+        return Next::Stop;
+    }
+    if let Some(xy) = target {
+        move_target(world, xy);
+    }
+    if paused || speed != pace.speed {
+        // Pacing restarts from here after a pause or a change of speed.
+        pace.speed = speed;
+        pace.anchor = Instant::now();
+        pace.anchor_t_s = world.time_s();
+    }
+    if paused { Next::Wait } else { Next::Go(speed) }
+}
+
+/// Steps, paced, publishing frames, until the end, a stop or a fault.
+fn run_until_end(run: &Run, world: &mut World, pace: &mut Pace) -> RunEnd {
+    loop {
+        let speed = match poll_control(run, world, pace) {
+            Next::Stop => {
+                return RunEnd::Stopped {
+                    time_s: world.time_s(),
+                };
+            }
+            Next::Wait => {
+                std::thread::sleep(Duration::from_millis(30));
+                continue;
+            }
+            Next::Go(speed) => speed,
+        };
+        match advance(world, speed, pace) {
+            Ok(true) => {
+                // Paced runs catch up step by step: frames still come at most every period.
+                let since = pace.last_frame.elapsed();
+                if speed > 0.0 && since < FRAME_PERIOD {
+                    std::thread::sleep(FRAME_PERIOD - since);
+                }
+                emit_frame(run, world, pace);
+            }
+            Ok(false) => return RunEnd::Completed,
+            Err(e) => return RunEnd::Fault(e),
+        }
+        wait_for_wall(world, speed, pace);
+    }
 }
 
 fn move_target(world: &mut World, xy: [f64; 2]) {

@@ -199,7 +199,7 @@ async function loadRuns() {
     const list = await api("/api/runs");
     $("runs-list").innerHTML = list.length ? list.map(r => {
       const s = r.summary || {}, ok = s.completed === false ? '<span class="pill bad">partial</span>' : "";
-      return `<div class="run-item" data-run="${esc(r.name)}"><div class="n">${esc(r.name)}</div><div class="muted small">${s.number ?? "?"} drones · F = ${s.fitness != null ? (+s.fitness).toFixed(4) : "–"} ${ok}</div></div>`;
+      return `<div class="run-item" data-run="${esc(r.name)}"><div class="n">${esc(r.name)}</div><div class="muted small">${s.n_agents ?? s.number ?? "?"} drones · F = ${s.fitness != null ? (+s.fitness).toFixed(4) : "–"} ${ok}</div></div>`;
     }).join("") : '<p class="muted">No run yet under the runs directory.</p>';
     $("runs-list").querySelectorAll(".run-item").forEach(el => el.addEventListener("click", () => {
       $("runs-list").querySelectorAll(".run-item").forEach(x => x.classList.toggle("sel", x === el));

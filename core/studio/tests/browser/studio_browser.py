@@ -158,6 +158,16 @@ def flight(c, url, name, n):
     c.wait("the drones flying the algorithm", lambda: all(m == "algorithm" for m in modes()))
     c.shot("flight-attached")
     c.no_console_errors("the attached flight page")
+    # Plugin swap and a parameter change, as `coflyers ctl swap` / `ctl set` send them.
+    gen0 = c.js("return window.__flight.status.plugin_generation")
+    d.find_element(By.ID, "swap-plugin").send_keys("vasarhelyi")
+    d.find_element(By.ID, "swap-params").send_keys("v_flock=0.4")
+    d.find_element(By.ID, "swap").click()
+    c.wait("the swapped plugin", lambda: c.js("return window.__flight.status.plugin_generation") == gen0 + 1)
+    d.find_element(By.ID, "set-params").click()
+    time.sleep(0.5)
+    if d.find_element(By.ID, "flight-error").is_displayed():
+        c.fail("set parameters: " + d.find_element(By.ID, "flight-error").text)
     # Emergency asks first: cancel leaves the drones flying.
     d.find_element(By.CSS_SELECTOR, '#all-buttons button[data-cmd="emergency"]').click()
     c.wait("the confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed())
