@@ -13,9 +13,11 @@ mod interrupt;
 mod new_plugin;
 mod plugins;
 mod registry;
+mod render;
 mod replay;
 mod sim;
 mod soak;
+mod studio;
 mod tune;
 
 use clap::{Parser, Subcommand};
@@ -57,6 +59,10 @@ enum Command {
     /// A long flight of virtual drones with plugin swaps and parameter changes: missed
     /// deadlines, lateness, memory growth, log size, and a replay with 0 mismatches.
     Soak(soak::SoakArgs),
+    /// The web studio on a local port: simulate and watch live, browse runs, fly a commander.
+    Studio(studio::StudioArgs),
+    /// Write an animated GIF of a run directory (top and/or 3-D view, trails, time).
+    Render(render::RenderArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -75,6 +81,8 @@ fn main() -> std::process::ExitCode {
         Command::BenchRt(a) => bench_rt::run(a),
         Command::Bridge(a) => bridge::run(a),
         Command::Soak(a) => soak::run(a),
+        Command::Studio(a) => studio::run(a),
+        Command::Render(a) => render::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
