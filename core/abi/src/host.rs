@@ -10,7 +10,7 @@ use core::fmt;
 use crate::command::UpperCommand;
 use crate::env::{EnvironmentView, LidarView};
 use crate::layout::LAYOUT_HASH;
-use crate::observation::AgentObservation;
+use crate::observation::{AgentObservation, ObserverView};
 use crate::params::ParamSpec;
 use crate::plugin::Capacity;
 use crate::random::RandomSource;
@@ -50,6 +50,8 @@ pub enum HostError {
         agents: usize,
         capacity: usize,
     },
+    /// A per-observer view does not fit the agent count (see [`Views`]).
+    BadView,
 }
 
 impl fmt::Display for HostError {
@@ -93,6 +95,10 @@ impl fmt::Display for HostError {
                     "{agents} agents exceed the capacity of {capacity} given at create"
                 )
             }
+            Self::BadView => write!(
+                f,
+                "the per-observer view does not match the agent count or is not ascending"
+            ),
         }
     }
 }
@@ -136,6 +142,63 @@ pub fn plugin_params(vt: &PluginVTable) -> &[ParamSpec] {
     } else {
         // SAFETY: the plugin's static table of n_params entries.
         unsafe { core::slice::from_raw_parts(vt.params, vt.n_params as usize) }
+    }
+}
+
+/// Per-observer knowledge handed to [`PluginInstance::step_with_views`] (the safe side of
+/// [`ObserverView`]); empty slices mean none.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Views<'a> {
+    /// One row per agent, or empty.
+    pub own: &'a [AgentObservation],
+    /// `n + 1` offsets into `heard`, or empty.
+    pub heard_offsets: &'a [u32],
+    /// Ascending agent indices per observer.
+    pub heard: &'a [u32],
+}
+
+impl Views<'_> {
+    /// Checks the shapes against `n` agents (O(n + heard), no allocation) and builds the C view.
+    fn raw(&self, n: usize) -> Result<ObserverView, HostError> {
+        if !self.own.is_empty() && self.own.len() != n {
+            return Err(HostError::BadView);
+        }
+        if self.heard_offsets.is_empty() {
+            return Ok(ObserverView {
+                own: ptr_or_null(self.own),
+                ..ObserverView::NONE
+            });
+        }
+        let o = self.heard_offsets;
+        let ok = o.len() == n + 1
+            && o[0] == 0
+            && o[n] as usize <= self.heard.len()
+            && o.windows(2).enumerate().all(|(i, w)| {
+                w[0] <= w[1]
+                    && w[1] as usize <= self.heard.len()
+                    && self.heard[w[0] as usize..w[1] as usize]
+                        .windows(2)
+                        .all(|p| p[0] < p[1])
+                    && self.heard[w[0] as usize..w[1] as usize]
+                        .iter()
+                        .all(|&j| (j as usize) < n && j as usize != i)
+            });
+        if !ok {
+            return Err(HostError::BadView);
+        }
+        Ok(ObserverView {
+            own: ptr_or_null(self.own),
+            heard_offsets: o.as_ptr(),
+            heard: self.heard.as_ptr(),
+        })
+    }
+}
+
+fn ptr_or_null<T>(s: &[T]) -> *const T {
+    if s.is_empty() {
+        core::ptr::null()
+    } else {
+        s.as_ptr()
     }
 }
 
@@ -231,6 +294,24 @@ impl PluginInstance {
         random: RandomSource,
         out: &mut [UpperCommand],
     ) -> Result<(), HostError> {
+        let views = Views::default();
+        self.step_with_views(time_s, dt_s, agents, views, env, lidar, random, out)
+    }
+
+    /// [`PluginInstance::step`] with per-observer knowledge (own states, whom each hears).
+    #[allow(clippy::too_many_arguments)] // mirrors the C `StepInput` fields one to one
+    pub fn step_with_views(
+        &mut self,
+        time_s: f64,
+        dt_s: f64,
+        agents: &[AgentObservation],
+        views: Views<'_>,
+        env: &EnvironmentView,
+        lidar: Option<&LidarView>,
+        random: RandomSource,
+        out: &mut [UpperCommand],
+    ) -> Result<(), HostError> {
+        let view = views.raw(agents.len())?;
         if agents.len() != out.len() {
             return Err(HostError::BufferMismatch {
                 agents: agents.len(),
@@ -261,6 +342,7 @@ impl PluginInstance {
                 },
             },
             random,
+            view,
         };
         let mut output = StepOutput {
             n_agents: out.len() as u32,

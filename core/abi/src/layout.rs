@@ -7,7 +7,7 @@ use crate::command::UpperCommand;
 use crate::env::{
     ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView,
 };
-use crate::observation::AgentObservation;
+use crate::observation::{AgentObservation, ObserverView};
 use crate::params::ParamSpec;
 use crate::random::RandomSource;
 use crate::text::{ErrorText, StrRef};
@@ -76,6 +76,10 @@ pub const LAYOUT_HASH: u64 = fold(
         offset_of!(StepInput, agents),
         offset_of!(StepInput, lidar),
         offset_of!(StepInput, random),
+        offset_of!(StepInput, view),
+        size_of::<ObserverView>(),
+        offset_of!(ObserverView, heard_offsets),
+        offset_of!(ObserverView, heard),
         size_of::<StepOutput>(),
         offset_of!(StepOutput, error),
         size_of::<PluginVTable>(),

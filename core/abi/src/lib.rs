@@ -22,9 +22,9 @@ pub mod vtable;
 pub use command::{ControlMode, UpperCommand};
 pub use env::{ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView};
 pub use layout::LAYOUT_HASH;
-pub use observation::AgentObservation;
+pub use observation::{AgentObservation, ObserverView};
 pub use params::ParamSpec;
-pub use plugin::{Capacity, Env, Input, Lidar, StepError, SwarmAlgorithm};
+pub use plugin::{Capacity, Env, Heard, Input, Lidar, StepError, SwarmAlgorithm};
 pub use random::{RandomSource, RandomStream};
 pub use text::{ErrorText, StrRef};
 pub use vtable::{

@@ -99,14 +99,59 @@ impl Lidar<'_> {
     }
 }
 
+/// Whom each agent hears this tick (see [`crate::ObserverView`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Heard<'a> {
+    /// `n + 1` non-decreasing offsets into `ids`.
+    pub offsets: &'a [u32],
+    /// Ascending agent indices per observer.
+    pub ids: &'a [u32],
+}
+
+impl Heard<'_> {
+    /// The agents observer `i` hears, ascending (empty for an out-of-range `i`).
+    pub fn of(&self, i: usize) -> &[u32] {
+        match (self.offsets.get(i), self.offsets.get(i + 1)) {
+            (Some(&a), Some(&b)) => self.ids.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
+    }
+}
+
 /// Safe view of one tick's input.
+///
+/// Row `j` of `agents` is what the others know of agent `j`. With a realistic unit model on
+/// the host, agent `i` knows itself better ([`Input::own`]) and hears only some of the others
+/// ([`Input::hears`]); a plugin that reads its own state through `own` and skips the pairs
+/// `hears` refuses gets the degraded view, and behaves as before where the host has none.
 #[derive(Clone, Copy, Debug)]
 pub struct Input<'a> {
     pub time_s: f64,
     pub dt_s: f64,
     pub agents: &'a [AgentObservation],
+    /// Each agent's own measured state (empty: the `agents` rows).
+    pub own: &'a [AgentObservation],
+    /// Whom each agent hears (`None`: everyone hears everyone).
+    pub heard: Option<Heard<'a>>,
     pub env: Env<'a>,
     pub lidar: Option<Lidar<'a>>,
+}
+
+impl Input<'_> {
+    /// What agent `i` knows of itself.
+    #[inline]
+    pub fn own(&self, i: usize) -> &AgentObservation {
+        self.own.get(i).unwrap_or(&self.agents[i])
+    }
+
+    /// True if agent `i` receives agent `j`'s state this tick (`j != i`).
+    #[inline]
+    pub fn hears(&self, i: usize, j: usize) -> bool {
+        match &self.heard {
+            None => true,
+            Some(h) => h.of(i).binary_search(&(j as u32)).is_ok(),
+        }
+    }
 }
 
 unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> &'a [T] {
@@ -182,10 +227,23 @@ impl<'a> Input<'a> {
             } else {
                 None
             };
+            let view = &input.view;
+            let heard = if view.heard_offsets.is_null() {
+                None
+            } else {
+                let offsets = slice(view.heard_offsets, n + 1);
+                let total = offsets.last().map_or(0, |&t| t as usize);
+                Some(Heard {
+                    offsets,
+                    ids: slice(view.heard, total),
+                })
+            };
             Self {
                 time_s: input.time_s,
                 dt_s: input.dt_s,
                 agents: slice::<AgentObservation>(input.agents, n),
+                own: slice::<AgentObservation>(view.own, n),
+                heard,
                 env,
                 lidar,
             }

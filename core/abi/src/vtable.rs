@@ -4,13 +4,13 @@ use core::ffi::c_void;
 
 use crate::command::UpperCommand;
 use crate::env::{EnvironmentView, LidarView};
-use crate::observation::AgentObservation;
+use crate::observation::{AgentObservation, ObserverView};
 use crate::params::ParamSpec;
 use crate::random::RandomSource;
 use crate::text::{ErrorText, StrRef};
 
 /// Bumped on any incompatible change of the types in this crate.
-pub const ABI_VERSION: u32 = 2;
+pub const ABI_VERSION: u32 = 3;
 
 /// Prefix of the symbol a `cdylib` plugin exports (`extern "C" fn() -> *const PluginVTable`);
 /// the rest is the crate name, so several plugins can be linked into one binary.
@@ -62,6 +62,9 @@ pub struct StepInput {
     pub env: *const EnvironmentView,
     pub lidar: LidarView,
     pub random: RandomSource,
+    /// What each agent knows of itself and whom it hears (all null: the `agents` rows are
+    /// everyone's view, and everyone hears everyone).
+    pub view: ObserverView,
 }
 
 /// Output of one tick: one command per agent, same order as the input.

@@ -17,6 +17,7 @@ use crate::rng::SimRng;
 use crate::scenario::{ConfigError, Scenario};
 use crate::sensor::Lidar;
 use crate::simd::Simd;
+use crate::unit::{UnitError, UnitModel};
 
 /// Why a world could not be built or stepped.
 #[derive(Debug, thiserror::Error)]
@@ -27,6 +28,8 @@ pub enum WorldError {
     Invalid { place: String, message: String },
     #[error("map")]
     Map(#[from] MapError),
+    #[error("unit model")]
+    Unit(#[from] UnitError),
     #[error("swarm plugin `{plugin}`: {message}")]
     PluginCreate { plugin: String, message: String },
     #[error("swarm plugin `{plugin}` at t = {time_s} s: {source}")]
@@ -131,6 +134,8 @@ pub struct World {
     faults: u64,
     /// The kernel copy of the per-tick command check.
     simd: Simd,
+    /// robotsim's realistic unit model, when `unit.activate`.
+    unit: Option<UnitModel>,
 }
 
 impl World {
@@ -180,7 +185,8 @@ impl World {
         let mut rng = SimRng::new(s.rng, s.seed);
         let positions = s.initial_positions(&mut || rng.uniform())?;
         let velocities = initial_velocities(s.motion_model_type, n, &mut rng);
-        let motion = MotionSwarm::new(s.motion_model_type, &s.motion, &positions, &velocities);
+        let motion_params = s.unit.motion_params(&s.motion);
+        let motion = MotionSwarm::new(s.motion_model_type, &motion_params, &positions, &velocities);
 
         let interval_save = floor_steps(s.time_interval_save, dt_s).max(1);
         let total_steps = floor_steps(s.time_max, dt_s);
@@ -226,11 +232,18 @@ impl World {
             metrics,
             faults: 0,
             simd: Simd::detect(),
+            unit: None,
         };
         // t = 0, count = 1 (before the original's loop). One full observation, then the
         // updates of what moves.
         world.motion.observe(&mut world.truth);
         world.observe();
+        if world.scenario.unit.activate {
+            let unit = UnitModel::new(&world.scenario.unit, upper_s, world.scenario.seed, {
+                world.observed()
+            })?;
+            world.unit = Some(unit);
+        }
         let fault = world.upper_tick(0.0);
         world
             .motion
@@ -250,6 +263,16 @@ impl World {
         }
     }
 
+    /// What the swarm algorithm would see without the unit model: the noisy observation when
+    /// there is noise, else the truth.
+    fn observed(&self) -> &[AgentObservation] {
+        if self.scenario.noise.velocity_noise != 0.0 {
+            &self.noisy
+        } else {
+            &self.truth
+        }
+    }
+
     /// Lidar from the true poses (when on), swarm command from the noisy observation, then
     /// evaluation on the truth (draw order of the original: the plugin's draws, then the
     /// metric's: 2·N nudges for evaluation_0; the lidar draws nothing).
@@ -259,21 +282,41 @@ impl World {
             l.scan(&self.truth, &self.map);
             l.view()
         });
-        let random = RandomSource::lend(&mut self.rng);
-        let observed = if self.scenario.noise.velocity_noise != 0.0 {
+        let observed: &[AgentObservation] = if self.scenario.noise.velocity_noise != 0.0 {
             &self.noisy
         } else {
             &self.truth
         };
-        let result = self.plugin.instance().step(
-            time_s,
-            self.upper_s,
-            observed,
-            &env,
-            lidar.as_ref(),
-            random,
-            &mut self.commands,
-        );
+        // With the unit model, the plugin runs at position refreshes only (its target is held
+        // in between) and sees the degraded per-observer view.
+        let (call, agents, views, dt_s) = match self.unit.as_mut() {
+            None => (true, observed, Default::default(), self.upper_s),
+            Some(u) => {
+                let refresh = u.observe(observed);
+                let u = &*u;
+                (
+                    refresh,
+                    u.broadcast(),
+                    u.views(),
+                    self.scenario.unit.t_gps_s,
+                )
+            }
+        };
+        let random = RandomSource::lend(&mut self.rng);
+        let result = if call {
+            self.plugin.instance().step_with_views(
+                time_s,
+                dt_s,
+                agents,
+                views,
+                &env,
+                lidar.as_ref(),
+                random,
+                &mut self.commands,
+            )
+        } else {
+            Ok(())
+        };
         let mut fault = result.err().map(|source| {
             // A failed step leaves the commands undefined: hover everyone.
             for (c, a) in self.commands.iter_mut().zip(&self.truth) {
@@ -285,8 +328,11 @@ impl World {
                 source: Box::new(source),
             }
         });
-        if fault.is_none() {
+        if fault.is_none() && call {
             fault = self.check_commands(time_s);
+            if let Some(u) = &self.unit {
+                u.correct_commands(&mut self.commands);
+            }
         }
         if fault.is_some() {
             self.faults += 1;
@@ -362,6 +408,11 @@ impl World {
         let arena = self.map.arena;
         self.motion
             .step_wrapped(self.dt_s, arena.min_m, arena.max_m, arena.periodic_axes);
+        if let Some(u) = self.unit.as_mut().filter(|u| u.has_outer_noise()) {
+            let dt_s = self.dt_s;
+            self.motion
+                .for_each_velocity(|v| u.perturb_velocity(dt_s, v));
+        }
         self.map.update_dynamic(t, self.dt_s);
         if save {
             // The pre-update observation, labelled with the time of the state it holds.
@@ -449,6 +500,11 @@ impl World {
     /// The lidar and its last scan (taken at the last upper tick), when `sensor.activate`.
     pub fn lidar(&self) -> Option<&Lidar> {
         self.lidar.as_ref()
+    }
+
+    /// The realistic unit model, when `unit.activate`.
+    pub fn unit(&self) -> Option<&UnitModel> {
+        self.unit.as_ref()
     }
 
     /// The shill agents given to the plugin.

@@ -77,9 +77,11 @@ impl SwarmAlgorithm for Vasarhelyi {
             );
             self.shill_key = key;
         }
+        // Own measured states may differ from what the others receive (unit model): both count.
         let v_all_max = input
             .agents
             .iter()
+            .chain(input.own)
             .map(|a| speed_2d(a.velocity_mps))
             .fold(0.0, f64::max);
         // Cell size: the largest interaction cutoff any agent can have this tick.
@@ -102,7 +104,7 @@ impl SwarmAlgorithm for Vasarhelyi {
                 &mut self.candidates,
                 random,
             );
-            let a = &input.agents[i];
+            let a = input.own(i);
             *cmd = UpperCommand {
                 mode: ControlMode::VELOCITY_HORIZONTAL,
                 position_m: [a.position_m[0], a.position_m[1], self.params.height],

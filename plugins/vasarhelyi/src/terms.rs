@@ -29,7 +29,7 @@ pub fn desired_velocity(
     candidates: &mut Vec<u32>,
     random: &mut RandomSource,
 ) -> [f64; 2] {
-    let me = &input.agents[i];
+    let me = input.own(i);
     let pos = [me.position_m[0], me.position_m[1]];
     let vel = [me.velocity_mps[0], me.velocity_mps[1]];
     let speed = norm2(vel);
@@ -60,7 +60,7 @@ pub fn desired_velocity(
     in_index_order(candidates, n);
     for &j in candidates.iter() {
         let j = j as usize;
-        if j == i {
+        if j == i || !input.hears(i, j) {
             continue;
         }
         let other = &input.agents[j];

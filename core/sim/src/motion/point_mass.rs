@@ -124,6 +124,14 @@ impl PointMassSwarm {
             .for_each(f);
     }
 
+    /// Applies `f` to every agent's velocity (the unit model's outer noise).
+    pub(crate) fn for_each_velocity(&mut self, f: impl FnMut(&mut V3)) {
+        self.agents
+            .iter_mut()
+            .map(|a| &mut a.velocity_mps)
+            .for_each(f);
+    }
+
     /// x, y, z, vx, vy, vz of agent `i`; returns 6.
     pub fn state_rows(&self, i: usize, out: &mut [f64]) -> usize {
         let a = &self.agents[i];

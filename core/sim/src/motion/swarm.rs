@@ -150,6 +150,17 @@ impl MotionSwarm {
         }
     }
 
+    /// Applies `f` to every agent's velocity, in agent order; `false` (nothing done) for
+    /// point_mass_rotation, whose velocity follows from its heading and speed.
+    pub(crate) fn for_each_velocity(&mut self, f: impl FnMut(&mut V3)) -> bool {
+        match self {
+            Self::PointMass(m) => m.for_each_velocity(f),
+            Self::PointMassRotation(_) => return false,
+            Self::Quadcopter(m) => m.for_each_velocity(f),
+        }
+        true
+    }
+
     /// [`Self::step`] then [`Self::wrap_periodic`] (fused in one pass for
     /// point_mass_rotation).
     pub fn step_wrapped(&mut self, dt_s: f64, min_m: V3, max_m: V3, axes_mask: u32) {

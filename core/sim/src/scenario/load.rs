@@ -6,7 +6,9 @@ use std::path::Path;
 use super::Scenario;
 use super::error::ConfigError;
 use super::places::Places;
-use super::{deserialize, models, overrides, ranges, resolve, sensor, spans, terrain, validate};
+use super::{
+    deserialize, models, overrides, ranges, resolve, sensor, spans, terrain, unit, validate,
+};
 
 pub use super::overrides::Override;
 
@@ -44,6 +46,7 @@ pub fn load_str(
     models::check(&scenario, &places)?;
     terrain::check(&scenario, &places)?;
     sensor::check(&scenario, &places)?;
+    unit::check(&scenario, &places)?;
     models::resolve_paths(&mut scenario, file_label);
     terrain::resolve_path(&mut scenario, file_label);
     scenario.origin = places.source_map();

@@ -20,6 +20,7 @@ mod schema;
 mod sensor;
 mod spans;
 mod terrain;
+mod unit;
 mod validate;
 mod write;
 
@@ -35,6 +36,7 @@ pub use models::{ModelInstance, ModelParams, ModelParamsError, PerInstance};
 pub use sample_times::steps_per_period;
 pub use sensor::{MAX_BEAMS, SensorParams};
 pub use terrain::{DEFAULT_BUILTIN_COLS, DEFAULT_BUILTIN_ROWS, TerrainParams};
+pub use unit::{MAX_DELAY_TICKS, MAX_PAIRS, MAX_RING_STATES, UnitParams, whole_ticks};
 
 use crate::evaluation::params::{Couzin2002EvaParams, Evaluation0Params, Vicsek1995EvaParams};
 use crate::motion::params::{MotionModelKind, MotionParams};
@@ -200,6 +202,9 @@ pub struct Scenario {
     /// The lidar (`[sensor]`); off by default.
     #[serde(default)]
     pub sensor: SensorParams,
+    /// robotsim's realistic unit model (`[unit]`); off by default.
+    #[serde(default)]
+    pub unit: UnitParams,
     #[serde(default)]
     pub compat: CompatParams,
     /// Where each key was defined, for error messages after loading.

@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 
 use super::{
     CompatParams, EvaluationParams, InitialPositions, MapParams, NoiseParams, RngKind, Scenario,
-    SensorParams, SourceMap, TerrainParams,
+    SensorParams, SourceMap, TerrainParams, UnitParams,
 };
 use crate::motion::params::{MotionModelKind, MotionParams};
 
@@ -63,6 +63,12 @@ pub(crate) fn known_keys() -> BTreeSet<String> {
                 ..MapParams::default()
             },
             sensor: SensorParams::default(),
+            // Every optional unit key set, so that all of them are known.
+            unit: UnitParams {
+                a_max_mps2: Some(1.0),
+                tau_v_s: Some(1.0),
+                ..UnitParams::default()
+            },
             compat: CompatParams::default(),
             origin: SourceMap::default(),
         };

@@ -216,6 +216,20 @@ impl QuadcopterSwarm {
         }
     }
 
+    /// Applies `f` to every drone's world-frame velocity (rows 3–5; the unit model's outer
+    /// noise).
+    pub(crate) fn for_each_velocity(&mut self, mut f: impl FnMut(&mut [f64; 3])) {
+        for i in 0..self.n {
+            let (g, l) = Self::lane(i);
+            let s = &mut self.groups[g].body.s;
+            let mut v = [s[3].0[l], s[4].0[l], s[5].0[l]];
+            f(&mut v);
+            for k in 0..3 {
+                s[3 + k].0[l] = v[k];
+            }
+        }
+    }
+
     /// The 17 state rows of drone `i`; returns 17.
     pub fn state_rows(&self, i: usize, out: &mut [f64]) -> usize {
         assert!(i < self.n, "agent {i} of {}", self.n);
