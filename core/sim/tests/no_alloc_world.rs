@@ -98,3 +98,31 @@ fn stepping_with_the_lidar_on_does_not_allocate() {
     assert_eq!(steps + 1, 300);
     assert_eq!(allocs, 0, "{allocs} allocations in {steps} steps (terrain)");
 }
+
+#[test]
+fn stepping_with_the_unit_model_on_does_not_allocate() {
+    // robotsim's unit model with every effect on: delay ring, GPS errors, packet loss (uniform
+    // draws), outer noise, refresh-held plugin calls.
+    let (steps, allocs, world) = allocations_while_stepping(
+        "robotsim_default.toml",
+        &[
+            "time_max=20",
+            "number=30",
+            "unit.packet_loss_ratio=0.5",
+            "unit.sigma_gps_z=0.001",
+        ],
+        "vasarhelyi",
+        &vasarhelyi::PARAMS,
+        vasarhelyi::vtable(),
+    );
+    let unit = world.unit().expect("the unit model is on");
+    assert!(
+        (0..30).any(|i| unit.heard(i).len() < 29),
+        "some packets are lost"
+    );
+    assert_eq!(steps + 1, 2000);
+    assert_eq!(
+        allocs, 0,
+        "{allocs} allocations in {steps} steps (unit model)"
+    );
+}

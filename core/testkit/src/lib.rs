@@ -73,6 +73,8 @@ pub fn step_allocations<A: coflyers_abi::SwarmAlgorithm>(
             time_s: t as f64 * dt_s,
             dt_s,
             agents,
+            own: &[],
+            heard: None,
             env,
             lidar: None,
         };

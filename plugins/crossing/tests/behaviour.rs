@@ -89,6 +89,8 @@ fn flies_along_the_mean_heading_at_the_templates_speed_and_height() {
         time_s: 0.0,
         dt_s: 0.1,
         agents: &agents,
+        own: &[],
+        heard: None,
         env: env(),
         lidar: None,
     };
@@ -109,6 +111,8 @@ fn flies_along_the_mean_heading_at_the_templates_speed_and_height() {
     let still = [agent([0.0; 3], [0.0, 0.0]); 2];
     let input = Input {
         agents: &still,
+        own: &[],
+        heard: None,
         ..input
     };
     let mut out = [UpperCommand::default(); 2];

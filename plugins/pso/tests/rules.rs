@@ -59,6 +59,8 @@ fn step(
         time_s: t,
         dt_s: 0.1,
         agents,
+        own: &[],
+        heard: None,
         env: env(obs),
         lidar: None,
     };

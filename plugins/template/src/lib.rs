@@ -112,6 +112,8 @@ mod tests {
             time_s: 0.0,
             dt_s: 0.1,
             agents: &agents,
+            own: &[],
+            heard: None,
             env,
             lidar: None,
         };

@@ -386,6 +386,8 @@ mod tests {
                         time_s: step as f64 * 0.1,
                         dt_s: 0.1,
                         agents,
+                        own: &[],
+                        heard: None,
                         env,
                         lidar: None,
                     };

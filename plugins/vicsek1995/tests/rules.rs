@@ -63,6 +63,8 @@ fn run(
         time_s: 0.0,
         dt_s: 0.1,
         agents,
+        own: &[],
+        heard: None,
         env,
         lidar: None,
     };
