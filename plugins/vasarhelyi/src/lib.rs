@@ -1,7 +1,8 @@
 //! Vásárhelyi et al. (2018) flocking as a coflyers plugin, exactly as the original CoFlyers
 //! `Vasarhelyi_module_generate_desire` computes it (spec §2.1): self-propulsion at `v_flock`,
 //! linear repulsion, braking-curve velocity alignment ("friction"), shill agents for walls and
-//! terrain, a speed cap, horizontal (2-D) motion at a fixed height.
+//! terrain, a speed cap, horizontal (2-D) motion at a fixed height, or (`dim = 3`) the same
+//! terms on 3-D distances and velocities with a 3-D velocity command (robotsim's 3-D mode).
 //!
 //! Neighbour and shill searches use uniform grids with exact cutoffs derived from the braking
 //! curve, and terms are summed in ascending index order, so results are bit-identical to the
@@ -78,11 +79,12 @@ impl SwarmAlgorithm for Vasarhelyi {
             self.shill_key = key;
         }
         // Own measured states may differ from what the others receive (unit model): both count.
+        let dim3 = self.params.dim3;
         let v_all_max = input
             .agents
             .iter()
             .chain(input.own)
-            .map(|a| speed_2d(a.velocity_mps))
+            .map(|a| speed(a.velocity_mps, dim3))
             .fold(0.0, f64::max);
         // Cell size: the largest interaction cutoff any agent can have this tick.
         let cell = self.params.neighbour_cutoff(v_all_max, v_all_max);
@@ -105,11 +107,20 @@ impl SwarmAlgorithm for Vasarhelyi {
                 random,
             );
             let a = input.own(i);
-            *cmd = UpperCommand {
-                mode: ControlMode::VELOCITY_HORIZONTAL,
-                position_m: [a.position_m[0], a.position_m[1], self.params.height],
-                velocity_mps: [v[0], v[1], 0.0],
-                ..UpperCommand::default()
+            *cmd = if self.params.dim3 {
+                UpperCommand {
+                    mode: ControlMode::VELOCITY,
+                    position_m: a.position_m,
+                    velocity_mps: v,
+                    ..UpperCommand::default()
+                }
+            } else {
+                UpperCommand {
+                    mode: ControlMode::VELOCITY_HORIZONTAL,
+                    position_m: [a.position_m[0], a.position_m[1], self.params.height],
+                    velocity_mps: [v[0], v[1], 0.0],
+                    ..UpperCommand::default()
+                }
             };
         }
         Ok(())
@@ -122,9 +133,10 @@ impl SwarmAlgorithm for Vasarhelyi {
     }
 }
 
-/// Horizontal speed, m/s.
-fn speed_2d(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1]).sqrt()
+/// Horizontal (2-D) or full (3-D) speed, m/s.
+fn speed(v: [f64; 3], dim3: bool) -> f64 {
+    let z = if dim3 { v[2] * v[2] } else { 0.0 };
+    (v[0] * v[0] + v[1] * v[1] + z).sqrt()
 }
 
 /// Shill-grid cell size: the shill cutoff at the capped speed.

@@ -97,8 +97,8 @@ pub const PARAMS: [ParamSpec; 17] = [
         "1",
         2.0,
         2.0,
-        2.0,
-        "algorithm dimension; only 2 exists (the original crashes with 3)",
+        3.0,
+        "2: horizontal flight at `height`; 3: 3-D flocking (robotsim's Dim = 3; the original crashes)",
     ),
     ParamSpec::new("height", "m", 0.7, -BIG, 1.0e5, "commanded flight altitude"),
     ParamSpec::new(
@@ -129,6 +129,8 @@ pub struct Params {
     pub a_shill: f64,
     pub v_max: f64,
     pub height: f64,
+    /// `dim = 3`: distances, velocities and the command are 3-D.
+    pub dim3: bool,
 }
 
 impl Params {
@@ -143,6 +145,9 @@ impl Params {
                     "a parameter is outside its declared range",
                 ));
             }
+        }
+        if v[14] != 2.0 && v[14] != 3.0 {
+            return Err(StepError::invalid_input("dim must be 2 or 3"));
         }
         Ok(Self {
             r_com: v[0],
@@ -160,6 +165,7 @@ impl Params {
             a_shill: v[12],
             v_max: v[13],
             height: v[15],
+            dim3: v[14] == 3.0,
         })
     }
 
