@@ -78,3 +78,48 @@ fn vicsek_order_falls_with_noise() {
         "l_d_l_n {low_density} vs h_d_l_n {low_noise}"
     );
 }
+
+#[test]
+fn vasarhelyi_3d_flocks_in_its_box() {
+    use coflyers_abi::host::PluginInstance;
+    use coflyers_sim::scenario::load_file;
+    use coflyers_sim::world::World;
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/vasarhelyi_3d.toml"
+    );
+    let s = load_file(path.as_ref(), &[]).unwrap();
+    let mut w = World::new(&s, "vasarhelyi", &vasarhelyi::PARAMS, &mut |v, c| {
+        // SAFETY: static vtable.
+        unsafe { PluginInstance::create(vasarhelyi::vtable(), v, c) }
+            .map(|p| Box::new(p) as _)
+            .map_err(|e| e.to_string())
+    })
+    .unwrap();
+    w.run(&mut |_, _| {}).unwrap();
+    let m = w.metrics();
+    let (k, rows) = (m.names.len(), m.times_s.len());
+    let col = |name: &str| m.names.iter().position(|n| n == name).unwrap();
+    let settled: Vec<&[f64]> = (rows / 2..rows)
+        .map(|r| &m.values[r * k..(r + 1) * k])
+        .collect();
+    let mean = |c: usize| settled.iter().map(|r| r[c]).sum::<f64>() / settled.len() as f64;
+    let (corr, coll) = (mean(col("phi_corr")), mean(col("phi_coll")));
+    eprintln!("vasarhelyi_3d: phi_corr {corr:.3}, phi_coll {coll:.4}");
+    assert!(corr > 0.8, "phi_corr {corr}");
+    assert!(coll < 0.01, "phi_coll {coll}");
+    // Truly 3-D: the final heights spread, and every agent stays inside the box.
+    let n = s.number;
+    let last = &w.trajectory().states[w.trajectory().states.len() - n..];
+    let (lo, hi) = last.iter().fold((f64::MAX, f64::MIN), |(lo, hi), a| {
+        (lo.min(a.position_m[2]), hi.max(a.position_m[2]))
+    });
+    assert!(hi - lo > 1.0, "heights {lo}..{hi}");
+    for a in last {
+        let p = a.position_m;
+        assert!(
+            p[0].abs() < 15.0 && p[1].abs() < 15.0 && p[2] > 0.0 && p[2] < 10.0,
+            "{p:?}"
+        );
+    }
+}
