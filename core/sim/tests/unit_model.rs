@@ -161,9 +161,9 @@ mod noise {
             if r >= 1000 && r % 25 == 0 {
                 for (own, shared) in u.own_errors().iter().zip(u.shared_errors()) {
                     for e in [own, shared] {
-                        for k in 0..3 {
-                            sums[k][0] += e.position_m[k].powi(2);
-                            sums[k][1] += e.velocity_mps[k].powi(2);
+                        for (k, sum) in sums.iter_mut().enumerate() {
+                            sum[0] += e.position_m[k].powi(2);
+                            sum[1] += e.velocity_mps[k].powi(2);
                         }
                     }
                     cross += own.position_m[0] * shared.position_m[0];
@@ -279,8 +279,11 @@ mod world {
     use coflyers_sim::scenario::{Override, load_file};
     use coflyers_sim::world::World;
 
-    /// (time, dt, own x of agent 1, received x of agent 1, agent 0 hears 1) per call.
-    static CALLS: Mutex<Vec<(f64, f64, f64, f64, bool)>> = Mutex::new(Vec::new());
+    /// (time, dt, own x of agent 1, received x of agent 1, agent 0 hears 1).
+    type Call = (f64, f64, f64, f64, bool);
+
+    /// One entry per plugin call.
+    static CALLS: Mutex<Vec<Call>> = Mutex::new(Vec::new());
     /// The probe tests share CALLS.
     static SERIAL: Mutex<()> = Mutex::new(());
 
@@ -348,7 +351,7 @@ mod world {
     }
 
     /// Flies the probe over two point masses without noise; returns its calls.
-    fn probe_calls(t_gps: &str, t_del: &str) -> Vec<(f64, f64, f64, f64, bool)> {
+    fn probe_calls(t_gps: &str, t_del: &str) -> Vec<Call> {
         CALLS.lock().unwrap().clear();
         let mut w = world(
             "robotsim_default.toml",
