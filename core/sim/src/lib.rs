@@ -16,4 +16,5 @@ pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
+pub mod unit;
 pub mod world;
