@@ -9,6 +9,7 @@
 //! * [`udp`], [`shm`]: the transports (mio UDP, iceoryx2 publish-subscribe).
 //! * [`fleet`]: the fleet file: which drone ids live behind which bridge, over which link.
 //! * [`clock`]: the wall clock used for stamps on the wire, absolute-deadline sleeps.
+//! * [`timer`]: the absolute-deadline periodic timer of the commander's and the bridges' loops.
 //! * [`stop`]: the SIGINT / SIGTERM stop request of commander and bridge processes.
 
 pub mod clock;
@@ -19,4 +20,5 @@ pub mod message;
 pub mod package;
 pub mod shm;
 pub mod stop;
+pub mod timer;
 pub mod udp;
