@@ -106,10 +106,10 @@ impl<D: Device> Runtime<D> {
             let Some(t) = timer.due(monotonic_ns()) else {
                 continue;
             };
+            self.tick(&t, stopping.is_some())?;
             if stopping.is_none() && stop.requested() {
                 stopping = Some(self.begin_stop(&t));
             }
-            self.tick(&t, stopping.is_some())?;
             if t.monotonic_ns >= next_line_ns {
                 next_line_ns += COUNTERS_PERIOD_NS;
                 info!("fleet `{}`: {}", self.name, self.line(start));

@@ -23,9 +23,8 @@
 //!   ([`FleetCounters::ignored`]); so are commands for ids the fleet does not serve and
 //!   invalid ones (unknown kind, non-finite payload).
 //!
-//! Failsafes, per drone, armed by the first command the drone receives: no command (of any
-//! kind, NONE included) for `silence_hover_s` → hover at the position latched then; for
-//! `silence_land_s` → land to the ground. The next command ends the failsafe.
+//! Commander silence is the bridge runtime's (`coflyers-bridge-runtime`): its watchdog sends
+//! this fleet HOVER, then LAND 0, like any command.
 //!
 //! Battery model: starts full (1.0) and drains linearly: `1 / battery_flight_s` per second
 //! while flying (so a full battery lasts `battery_flight_s` of flight), 50 times slower on the
@@ -85,10 +84,6 @@ pub struct VirtualFleetConfig {
     /// Start in the air at the scenario's initial heights, hovering; otherwise on the ground
     /// (z = 0) below them.
     pub airborne: bool,
-    /// Commander silence after which a flying drone hovers, s.
-    pub silence_hover_s: f64,
-    /// Commander silence after which a flying drone lands, s.
-    pub silence_land_s: f64,
     /// Flight time of a full battery, s.
     pub battery_flight_s: f64,
     /// If `advance` falls behind by more than this, the excess is skipped, not simulated, s.
@@ -96,14 +91,12 @@ pub struct VirtualFleetConfig {
 }
 
 impl VirtualFleetConfig {
-    /// Defaults for `drones`: on the ground, hover after 0.5 s and land after 3 s of silence,
-    /// 15 min of flight per battery, catch up at most 0.25 s.
+    /// Defaults for `drones`: on the ground, 15 min of flight per battery, catch up at most
+    /// 0.25 s.
     pub fn new(drones: Vec<u32>) -> Self {
         Self {
             drones,
             airborne: false,
-            silence_hover_s: 0.5,
-            silence_land_s: 3.0,
             battery_flight_s: 900.0,
             max_catch_up_s: 0.25,
         }
@@ -131,10 +124,6 @@ pub struct FleetCounters {
     pub touchdowns: u64,
     /// EMERGENCY motor stops of flying drones.
     pub emergencies: u64,
-    /// Silence failsafes that started a hover.
-    pub failsafe_hovers: u64,
-    /// Silence failsafes that started a landing.
-    pub failsafe_lands: u64,
     /// Critical-battery landings.
     pub battery_lands: u64,
     /// Motion steps simulated.
@@ -158,8 +147,6 @@ pub enum DronePhase {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Failsafe {
     None,
-    Hover,
-    Land,
     Battery,
 }
 
@@ -175,8 +162,6 @@ struct Drone {
     /// [`VERTICAL_SPEED_MPS`].
     goal_z_m: f64,
     failsafe: Failsafe,
-    /// When the drone last received a command (fleet clock), once it has.
-    heard_ns: Option<u64>,
     battery_frac: f64,
     /// Landed / falling: where the drone rests (or will hit the ground), m, and its yaw.
     rest_m: [f64; 3],
@@ -262,7 +247,6 @@ impl VirtualFleet {
                     target: hold,
                     goal_z_m: 0.0,
                     failsafe: Failsafe::None,
-                    heard_ns: None,
                     battery_frac: 1.0,
                     rest_m: p,
                     rest_yaw_rad: 0.0,
@@ -359,14 +343,9 @@ impl VirtualFleet {
             return;
         }
         self.counters.commands += 1;
-        let now = self.now_ns;
         let obs = self.obs[i];
         let c = &mut self.counters;
         let d = &mut self.drones[i];
-        d.heard_ns = Some(now);
-        if matches!(d.failsafe, Failsafe::Hover | Failsafe::Land) {
-            d.failsafe = Failsafe::None;
-        }
         let v = &cmd.values;
         let kind = cmd.kind;
         if kind == CommandKind::NONE || kind == CommandKind::ARM {
@@ -480,15 +459,14 @@ impl VirtualFleet {
     }
 
     /// Simulates up to `now_ns` (the fleet clock, e.g. CLOCK_MONOTONIC) in whole motion steps
-    /// of the scenario's `sample_time_motion`, running the bottom controller at its rate, and
-    /// applies the silence failsafes. A time before the last one is ignored; a lag beyond
-    /// `max_catch_up_s` is skipped. Never allocates.
+    /// of the scenario's `sample_time_motion`, running the bottom controller at its rate. A
+    /// time before the last one is ignored; a lag beyond `max_catch_up_s` is skipped. Never
+    /// allocates.
     pub fn advance(&mut self, now_ns: u64) {
         if now_ns <= self.now_ns {
             return;
         }
         self.now_ns = now_ns;
-        self.check_silence(now_ns);
         let max_lag_ns = (self.config.max_catch_up_s * 1e9) as u64;
         if now_ns.saturating_sub(self.sim_ns) > max_lag_ns {
             let skip = (now_ns - self.sim_ns - max_lag_ns).div_ceil(self.step_ns);
@@ -545,30 +523,6 @@ impl VirtualFleet {
             s.battery_frac = d.battery_frac;
         }
         n
-    }
-
-    /// Silence failsafes at `now_ns`.
-    fn check_silence(&mut self, now_ns: u64) {
-        let hover_ns = (self.config.silence_hover_s * 1e9) as u64;
-        let land_ns = (self.config.silence_land_s * 1e9) as u64;
-        for (d, o) in self.drones.iter_mut().zip(&self.obs) {
-            let Some(heard) = d.heard_ns else { continue };
-            if d.phase != DronePhase::Flying || d.failsafe == Failsafe::Battery {
-                continue;
-            }
-            let silent = now_ns.saturating_sub(heard);
-            if silent >= land_ns {
-                if d.failsafe != Failsafe::Land {
-                    self.counters.failsafe_lands += 1;
-                    d.failsafe = Failsafe::Land;
-                    start_land(d, o, 0.0);
-                }
-            } else if silent >= hover_ns && d.failsafe == Failsafe::None {
-                self.counters.failsafe_hovers += 1;
-                d.failsafe = Failsafe::Hover;
-                latch_hover(d, o);
-            }
-        }
     }
 
     /// One motion step.
@@ -717,8 +671,6 @@ fn check_config(c: &VirtualFleetConfig) -> Result<(), SimBridgeError> {
         );
     }
     for (name, x) in [
-        ("silence_hover_s", c.silence_hover_s),
-        ("silence_land_s", c.silence_land_s),
         ("battery_flight_s", c.battery_flight_s),
         ("max_catch_up_s", c.max_catch_up_s),
     ] {
@@ -728,15 +680,6 @@ fn check_config(c: &VirtualFleetConfig) -> Result<(), SimBridgeError> {
                 format!("must be a positive number of seconds, found {x}"),
             );
         }
-    }
-    if c.silence_land_s < c.silence_hover_s {
-        return bad(
-            "silence_land_s",
-            format!(
-                "{} s is shorter than silence_hover_s = {} s",
-                c.silence_land_s, c.silence_hover_s
-            ),
-        );
     }
     Ok(())
 }

@@ -21,10 +21,7 @@ fn every_option() {
     .unwrap();
     assert_eq!(o.scenario.as_deref(), Some(Path::new("lab/s.toml")));
     assert_eq!(o.set, ["seed=3", "motion_model_type=point_mass"]);
-    assert_eq!(o.rate_hz, Some(50.0));
     assert_eq!(o.airborne, Some(true));
-    assert_eq!(o.silence_hover_s, Some(0.25));
-    assert_eq!(o.silence_land_s, Some(2.0));
     assert_eq!(o.battery_flight_s, Some(600.0));
     assert_eq!(options("").unwrap(), BridgeOptions::default());
 }
@@ -34,25 +31,28 @@ fn bad_options_name_the_place() {
     for (extra, needle) in [
         (
             "rate = 3\n",
-            "lab/f.toml:7: fleet[0].bridge_options.rate: unknown bridge option",
+            "lab/f.toml:7: fleet[0].bridge_options.rate (fleet `v`): unknown bridge option",
         ),
         (
-            "rate_hz = \"fast\"\n",
-            "lab/f.toml:7: fleet[0].bridge_options.rate_hz: expected a number",
+            "battery_flight_s = \"fast\"\n",
+            "lab/f.toml:7: fleet[0].bridge_options.battery_flight_s (fleet `v`): expected a number",
         ),
         (
-            "rate_hz = -1\n",
-            "bridge_options.rate_hz: must be greater than 0, found -1",
+            "battery_flight_s = -1\n",
+            "bridge_options.battery_flight_s (fleet `v`): must be greater than 0, found -1",
         ),
         (
             "airborne = 1\n",
-            "bridge_options.airborne: expected true or false",
+            "bridge_options.airborne (fleet `v`): expected true or false",
         ),
         (
             "scenario = 3\n",
-            "bridge_options.scenario: expected a path string",
+            "bridge_options.scenario (fleet `v`): expected a path string",
         ),
-        ("set = [1]\n", "bridge_options.set: expected an array"),
+        (
+            "set = [1]\n",
+            "bridge_options.set (fleet `v`): expected an array",
+        ),
     ] {
         let e = options(extra).unwrap_err();
         assert!(e.contains(needle), "{extra}: {e}");

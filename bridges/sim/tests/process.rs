@@ -1,5 +1,5 @@
 //! The built `coflyers-bridge-sim` binary: errors exit non-zero naming the fleet and place;
-//! a run without a link reports every second and stops cleanly on SIGTERM / SIGINT.
+//! a run without a link lands its airborne drones on SIGTERM / SIGINT and exits 0.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -98,7 +98,7 @@ fn config_errors_name_file_line_and_key() {
     assert!(!out.status.success());
     assert!(
         stderr.contains(&format!(
-            "{}:10: fleet[0].bridge_options.speed: unknown bridge option",
+            "{}:10: fleet[0].bridge_options.speed (fleet `virtual`): unknown bridge option",
             path.display()
         )),
         "{stderr}"
@@ -138,8 +138,8 @@ fn config_errors_name_file_line_and_key() {
     assert!(stderr.contains("motion_model_type"), "{stderr}");
 }
 
-/// Spawns a `--no-link` run, waits for its first per-second summary, sends `signal`, and
-/// checks it exits 0.
+/// Spawns a `--no-link` airborne run, waits for its start-up line, sends `signal`, and checks
+/// that it lands the four drones and exits 0.
 fn stops_cleanly_on(signal: libc::c_int) {
     let (_dir, path) = fleet_file(SIM);
     let mut child = Command::new(BIN)
@@ -165,33 +165,32 @@ fn stops_cleanly_on(signal: libc::c_int) {
     });
     let deadline = Instant::now() + Duration::from_secs(10);
     let mut seen = Vec::new();
-    let summary = loop {
+    let startup = loop {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
-            Ok(line) if line.contains("t=1s") => break line,
+            Ok(line) if line.contains("virtual drones") => break line,
             Ok(line) => seen.push(line),
             Err(_) => {
                 child.kill().unwrap();
-                panic!("no summary line within 10 s; stderr so far: {seen:?}");
+                panic!("no start-up line within 10 s; stderr so far: {seen:?}");
             }
         }
     };
-    assert!(summary.contains("fleet `virtual`"), "{summary}");
     assert!(
-        summary.contains("flying 4 landed 0"),
-        "--airborne: {summary}"
+        startup.contains("fleet `virtual`: 4 virtual drones [0, 1, 2, 3]"),
+        "{startup}"
     );
     // SAFETY: signalling our own child by its pid.
     let rc = unsafe { libc::kill(child.id() as libc::pid_t, signal) };
     assert_eq!(rc, 0);
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let deadline = Instant::now() + Duration::from_secs(60);
     let status = loop {
         if let Some(status) = child.try_wait().unwrap() {
             break status;
         }
         if Instant::now() > deadline {
             child.kill().unwrap();
-            panic!("did not stop within 10 s of signal {signal}");
+            panic!("did not stop within 60 s of signal {signal}");
         }
         std::thread::sleep(Duration::from_millis(20));
     };
@@ -199,8 +198,17 @@ fn stops_cleanly_on(signal: libc::c_int) {
     let rest: Vec<String> = rx.try_iter().collect();
     assert!(status.success(), "{status:?}: {rest:?}");
     assert!(
-        rest.iter().any(|l| l.contains("stopped by signal")),
+        rest.iter()
+            .any(|l| l.contains("stop requested: landing drones [0, 1, 2, 3]")),
         "{rest:?}"
+    );
+    let stopped = rest
+        .iter()
+        .find(|l| l.contains("stopped;"))
+        .expect("a stop line");
+    assert!(
+        stopped.contains("flying 0") && stopped.contains("sim landed 4"),
+        "{stopped}"
     );
 }
 

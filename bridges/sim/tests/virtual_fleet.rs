@@ -205,70 +205,6 @@ fn quadcopter_takeoff_velocity_hover_land() {
 }
 
 #[test]
-fn silence_hovers_then_lands_and_commands_end_the_failsafe() {
-    let mut r = Rig::new("point_mass", &[0, 1], |_| {});
-    r.run(10.0, Some(&command(1, CommandKind::TAKEOFF, &[1.0])));
-    r.run(
-        2.0,
-        Some(&command(1, CommandKind::VELOCITY, &[0.3, 0.0, 0.0, 0.0])),
-    );
-    assert!(near(r.state(1).velocity_mps[0], 0.3, 0.05));
-    // The commander goes silent: after 0.5 s the drone hovers (flagged), then lands at 3 s.
-    r.run(0.4, None);
-    assert_eq!(r.state(1).flags & DroneState::FLAG_FAILSAFE, 0, "not yet");
-    r.run(0.2, None);
-    let s = r.state(1);
-    assert_ne!(s.flags & DroneState::FLAG_FAILSAFE, 0, "{s:?}");
-    assert_ne!(s.flags & DroneState::FLAG_FLYING, 0);
-    assert_eq!(r.fleet.counters().failsafe_hovers, 1);
-    r.run(2.0, None);
-    let s = r.state(1);
-    assert!(s.velocity_mps[0].abs() < 0.1, "stopped: {s:?}");
-    assert!(
-        near(s.position_m[2], 1.0, 0.05),
-        "hovering at height: {s:?}"
-    );
-    assert_eq!(r.fleet.counters().failsafe_lands, 0);
-    r.run(0.6, None);
-    assert_eq!(r.fleet.counters().failsafe_lands, 1);
-    r.run(10.0, None);
-    let s = r.state(1);
-    assert_eq!(r.fleet.phase(1), Some(DronePhase::Landed));
-    assert_eq!(s.position_m[2], 0.0);
-    assert_ne!(
-        s.flags & DroneState::FLAG_FAILSAFE,
-        0,
-        "landed by the failsafe"
-    );
-    // Drone 0 never heard a command: no failsafe for it.
-    assert_eq!(r.state(0).flags, 0);
-    // The commander is back: the failsafe ends, a takeoff flies again.
-    r.run(3.0, Some(&command(1, CommandKind::TAKEOFF, &[0.5])));
-    let s = r.state(1);
-    assert_eq!(s.flags & DroneState::FLAG_FAILSAFE, 0, "{s:?}");
-    assert_ne!(s.flags & DroneState::FLAG_FLYING, 0);
-    assert_eq!(r.fleet.counters().takeoffs, 2);
-}
-
-#[test]
-fn silence_hover_ends_when_commands_resume() {
-    let mut r = Rig::new("quadcopter", &[0], |c| {
-        c.silence_hover_s = 0.2;
-        c.silence_land_s = 5.0;
-    });
-    r.run(6.0, Some(&command(0, CommandKind::TAKEOFF, &[1.0])));
-    r.run(0.5, None);
-    assert_ne!(r.state(0).flags & DroneState::FLAG_FAILSAFE, 0);
-    r.run(
-        8.0,
-        Some(&command(0, CommandKind::POSITION, &[1.5, 2.0, 1.0, 0.0])),
-    );
-    let s = r.state(0);
-    assert_eq!(s.flags & DroneState::FLAG_FAILSAFE, 0);
-    assert!(near(s.position_m[0], 1.5, 0.05), "{s:?}");
-}
-
-#[test]
 fn emergency_drops_the_drone_which_stays_on_the_ground() {
     for model in ["point_mass", "quadcopter"] {
         let mut r = Rig::new(model, &[0, 1, 2], |_| {});
@@ -449,9 +385,9 @@ fn configuration_errors_name_the_setting() {
         "{e}"
     );
     let mut c = VirtualFleetConfig::new(vec![0]);
-    c.silence_land_s = 0.1;
+    c.battery_flight_s = 0.0;
     let e = VirtualFleet::new(&s, &c, 0).err().unwrap();
-    assert!(e.to_string().starts_with("silence_land_s: "), "{e}");
+    assert!(e.to_string().starts_with("battery_flight_s: "), "{e}");
     let e = VirtualFleet::new(&s, &VirtualFleetConfig::new(vec![]), 0)
         .err()
         .unwrap();

@@ -1,8 +1,11 @@
 //! `coflyers bridge <fleet kind>`: the bridge processes, built into the one binary so that a
-//! fleet can be started without knowing where the bridge binaries live.
+//! fleet can be started without knowing where the bridge binaries live. Each runs on
+//! `coflyers-bridge-runtime`; a new bridge is one line in the list below.
 
-use anyhow::Result;
+use std::process::ExitCode;
+
 use clap::{Args, Subcommand};
+use coflyers_bridge_runtime::{BridgeArgs as Common, Device, run_process};
 
 /// Arguments of `coflyers bridge`.
 #[derive(Args)]
@@ -11,22 +14,29 @@ pub struct BridgeArgs {
     pub kind: BridgeKind,
 }
 
-/// Which bridge.
-#[derive(Subcommand)]
-pub enum BridgeKind {
-    /// Virtual drones flown by a coflyers-sim motion model in real time (= coflyers-bridge-sim).
-    Sim(coflyers_bridge_sim::cli::SimBridgeArgs),
-    /// PX4 vehicles (SITL or real) over MAVLink offboard (= coflyers-bridge-px4).
-    Px4(coflyers_bridge_px4::cli::Px4BridgeArgs),
-    /// Tello EDUs over the text SDK under motion capture (= coflyers-bridge-tello).
-    Tello(coflyers_bridge_tello::cli::TelloBridgeArgs),
+/// The registration list: `Variant => device type`, with its one-line help.
+macro_rules! bridges {
+    ($($(#[doc = $doc:literal])* $variant:ident => $device:ty,)*) => {
+        /// Which bridge.
+        #[derive(Subcommand)]
+        pub enum BridgeKind {
+            $($(#[doc = $doc])* $variant(Common<<$device as Device>::Args>),)*
+        }
+
+        /// Runs the bridge until SIGINT / SIGTERM (then it lands what flies).
+        pub fn run(args: BridgeArgs) -> ExitCode {
+            match args.kind {
+                $(BridgeKind::$variant(a) => run_process::<$device>(&a),)*
+            }
+        }
+    };
 }
 
-/// Runs the bridge until SIGINT / SIGTERM.
-pub fn run(args: BridgeArgs) -> Result<()> {
-    match args.kind {
-        BridgeKind::Sim(a) => coflyers_bridge_sim::cli::run(&a),
-        BridgeKind::Px4(a) => coflyers_bridge_px4::cli::run(&a),
-        BridgeKind::Tello(a) => coflyers_bridge_tello::cli::run(&a),
-    }
+bridges! {
+    /// Virtual drones flown by a coflyers-sim motion model in real time (= coflyers-bridge-sim).
+    Sim => coflyers_bridge_sim::SimBridge,
+    /// PX4 vehicles (SITL or real) over MAVLink offboard (= coflyers-bridge-px4).
+    Px4 => coflyers_bridge_px4::Px4Bridge,
+    /// Tello EDUs over the text SDK under motion capture (= coflyers-bridge-tello).
+    Tello => coflyers_bridge_tello::TelloBridge,
 }

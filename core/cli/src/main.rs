@@ -58,6 +58,8 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        // A bridge sets its own exit status (landings confirmed, forced exit).
+        Command::Bridge(a) => return bridge::run(a),
         Command::Sim(a) => sim::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Plugins(a) => plugins::run(a),
@@ -69,7 +71,6 @@ fn main() -> std::process::ExitCode {
         Command::Ctl(a) => ctl::run(a),
         Command::Replay(a) => replay::run(a),
         Command::BenchRt(a) => bench_rt::run(a),
-        Command::Bridge(a) => bridge::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
