@@ -10,9 +10,12 @@
 //! follows another command kind takes off again, so a commander that keeps streaming TAKEOFF
 //! does not undo a failsafe landing.
 //!
-//! Failsafes, checked on every [`Drone::poll`] while taking off or flying:
-//! * commander silent (no command for this drone) for `silence_hover_s` → neutral sticks
-//!   (`rc 0 0 0 0`, the Tello holds on its optical flow), for `silence_land_s` → land;
+//! Commander silence is the bridge runtime's watchdog: it calls [`Drone::silence_hold`]
+//! (neutral sticks, `rc 0 0 0 0`: the Tello holds on its optical flow, until the next command)
+//! and [`Drone::silence_land`] (land; like any failsafe land, only a new TAKEOFF edge flies
+//! again).
+//!
+//! The drone's own failsafes, checked on every [`Drone::poll`] while taking off or flying:
 //! * mocap lost (no tracked sample) for `mocap_hover_s` → neutral sticks, for `mocap_land_s`
 //!   → land;
 //! * battery below `battery_land_pct` → land (and takeoffs refused), flag BATTERY_LOW;
@@ -50,10 +53,6 @@ pub struct DroneConfig {
     pub gains: Gains,
     /// Hold height after takeoff when TAKEOFF gives none, m.
     pub takeoff_height_m: f64,
-    /// Commander silence → neutral sticks, s.
-    pub silence_hover_s: f64,
-    /// Commander silence → land, s.
-    pub silence_land_s: f64,
     /// Mocap loss → neutral sticks, s.
     pub mocap_hover_s: f64,
     /// Mocap loss → land, s.
@@ -73,8 +72,6 @@ impl DroneConfig {
             timing: QueueTiming::default(),
             gains: Gains::default(),
             takeoff_height_m: 0.7,
-            silence_hover_s: 0.5,
-            silence_land_s: 3.0,
             mocap_hover_s: 0.2,
             mocap_land_s: 1.0,
             tello_lost_s: 1.0,
@@ -107,10 +104,6 @@ pub enum Phase {
 /// Which failsafe is in control.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Failsafe {
-    /// Commander silent: neutral sticks.
-    SilenceHover,
-    /// Commander silent too long: landing.
-    SilenceLand,
     /// Mocap lost: neutral sticks.
     MocapHover,
     /// Mocap lost too long: landing.
@@ -123,8 +116,6 @@ impl Failsafe {
     /// Short name for messages.
     pub const fn name(self) -> &'static str {
         match self {
-            Self::SilenceHover => "commander silent: hovering",
-            Self::SilenceLand => "commander silent: landing",
             Self::MocapHover => "mocap lost: hovering",
             Self::MocapLand => "mocap lost: landing",
             Self::BatteryLand => "battery low: landing",
@@ -175,7 +166,8 @@ pub struct Drone {
     phase: Phase,
     setpoint: Setpoint,
     last_kind: CommandKind,
-    last_command_ns: Option<u64>,
+    /// The runtime's silence watchdog holds the drone: neutral sticks until the next command.
+    silenced: bool,
     flying_since_ns: u64,
     last_heard_ns: Option<u64>,
     lost: bool,
@@ -201,7 +193,7 @@ impl Drone {
             phase: Phase::Init,
             setpoint: Setpoint::Neutral,
             last_kind: CommandKind::NONE,
-            last_command_ns: None,
+            silenced: false,
             flying_since_ns: 0,
             last_heard_ns: None,
             lost: true,
@@ -321,6 +313,18 @@ impl Drone {
         self.begin_land();
     }
 
+    /// Commander silence: neutral sticks until the next command.
+    pub fn silence_hold(&mut self) {
+        self.silenced = true;
+    }
+
+    /// Commander silence too long: land (the command history is kept, so a commander still
+    /// streaming TAKEOFF does not undo it: only a new TAKEOFF edge does).
+    pub fn silence_land(&mut self) {
+        self.silenced = true;
+        self.begin_land();
+    }
+
     /// True when nothing is queued or awaiting a reply.
     pub fn idle(&self) -> bool {
         self.queue.is_idle()
@@ -328,7 +332,7 @@ impl Drone {
 
     /// Applies one command from the commander. EMERGENCY is sent from here, at once.
     pub fn apply(&mut self, c: &DroneCommand, now_ns: u64, socket: &UdpSocket) {
-        self.last_command_ns = Some(now_ns);
+        self.silenced = false;
         self.stats.commands += 1;
         if !c.is_valid() {
             self.stats.refused += 1;
@@ -551,34 +555,22 @@ impl Drone {
         let mut neutral = false;
         let mut failsafe = None;
         if self.phase == Phase::Flying {
-            let silent_s = secs(
-                now_ns,
-                self.last_command_ns.unwrap_or(0).max(self.flying_since_ns),
-            );
             let mocap_age_s = match self.tracker.estimate(now_ns) {
                 Some(p) => p.age_s,
                 None => secs(now_ns, self.flying_since_ns),
             };
             if self.battery_pct < self.cfg.battery_land_pct {
                 failsafe = Some(Failsafe::BatteryLand);
-            } else if silent_s > self.cfg.silence_land_s {
-                failsafe = Some(Failsafe::SilenceLand);
             } else if mocap_age_s > self.cfg.mocap_land_s {
                 failsafe = Some(Failsafe::MocapLand);
-            } else if silent_s > self.cfg.silence_hover_s {
-                failsafe = Some(Failsafe::SilenceHover);
-                neutral = true;
             } else if mocap_age_s > self.cfg.mocap_hover_s {
                 failsafe = Some(Failsafe::MocapHover);
                 neutral = true;
             }
         } else if self.phase == Phase::Landing {
-            failsafe = self.failsafe.filter(|f| {
-                matches!(
-                    f,
-                    Failsafe::SilenceLand | Failsafe::MocapLand | Failsafe::BatteryLand
-                )
-            });
+            failsafe = self
+                .failsafe
+                .filter(|f| matches!(f, Failsafe::MocapLand | Failsafe::BatteryLand));
         }
         if failsafe != self.failsafe {
             if let Some(f) = failsafe {
@@ -587,10 +579,8 @@ impl Drone {
             }
             self.failsafe = failsafe;
         }
-        if matches!(
-            failsafe,
-            Some(Failsafe::SilenceLand | Failsafe::MocapLand | Failsafe::BatteryLand)
-        ) && self.phase == Phase::Flying
+        if matches!(failsafe, Some(Failsafe::MocapLand | Failsafe::BatteryLand))
+            && self.phase == Phase::Flying
         {
             self.begin_land();
         }
@@ -600,7 +590,11 @@ impl Drone {
             .map_or(0.01, |t| secs(now_ns, t).clamp(1e-4, 0.1));
         self.last_control_ns = Some(now_ns);
         if self.phase == Phase::Flying {
-            let m = if neutral { None } else { self.measured(now_ns) };
+            let m = if neutral || self.silenced {
+                None
+            } else {
+                self.measured(now_ns)
+            };
             let rc = match m {
                 Some(m) if !matches!(self.setpoint, Setpoint::Neutral) => {
                     if self.was_neutral {
@@ -721,10 +715,7 @@ mod tests {
     fn acceleration_is_refused_and_streamed_takeoff_does_not_undo_a_failsafe_land() {
         let f = Fake::new();
         let to = f.tello.local_addr().unwrap();
-        let mut cfg = DroneConfig::new(0, to);
-        cfg.silence_hover_s = 0.1;
-        cfg.silence_land_s = 0.2;
-        let mut d = Drone::new(cfg);
+        let mut d = Drone::new(DroneConfig::new(0, to));
         let ms = 1_000_000u64;
         d.apply(&cmd(CommandKind::TAKEOFF, 0.0), ms, &f.bridge);
         d.poll(ms, &f.bridge);
@@ -742,10 +733,10 @@ mod tests {
             refused |= e == Event::Refused(CommandKind::ACCELERATION);
         }
         assert!(refused);
-        // Silent past silence_land_s: land.
+        // The runtime's watchdog: silent past silence_land_s, land.
+        d.silence_land();
         d.poll(300 * ms, &f.bridge);
         assert_eq!(d.phase(), Phase::Landing);
-        assert_eq!(d.failsafe(), Some(Failsafe::SilenceLand));
         d.poll(301 * ms, &f.bridge);
         f.expect("land");
         d.on_datagram(b"ok", to, 302 * ms);

@@ -96,6 +96,16 @@ impl TelloFleet {
         &mut self.drones
     }
 
+    /// The session of `drone`.
+    pub fn drone_mut(&mut self, drone: u32) -> Option<&mut Drone> {
+        self.drones.iter_mut().find(|d| d.config().drone == drone)
+    }
+
+    /// The shared socket (for readiness polling).
+    pub fn socket(&self) -> &UdpSocket {
+        &self.socket
+    }
+
     /// Socket counters.
     pub fn stats(&self) -> SocketStats {
         self.stats

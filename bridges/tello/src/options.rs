@@ -6,12 +6,12 @@
 //! local_ip = "192.168.200.15"   # our address on the Tellos' router (default 0.0.0.0)
 //! state_port = 8890             # where the Tellos send state; also our command socket
 //! tello_port = 8889             # the Tellos' command port
-//! rate_hz = 100                 # bridge loop rate (≥ 50)
+//! rate_hz = 100                 # loop rate, [20, 1000] (the runtime's; ≥ rc_rate_hz)
 //! rc_rate_hz = 50               # rc stream rate per Tello
 //! gains_file = "params_controller.txt"   # relative to the fleet file; default: shipped gains
 //! takeoff_height_m = 0.7
-//! silence_hover_s = 0.5         # commander silence → rc 0 0 0 0
-//! silence_land_s = 3.0          # commander silence → land
+//! silence_hover_s = 0.5         # commander silence → rc 0 0 0 0 (the runtime's watchdog)
+//! silence_land_s = 3.0          # commander silence → land (the runtime's watchdog)
 //! mocap_hover_s = 0.2           # mocap loss → rc 0 0 0 0
 //! mocap_land_s = 1.0            # mocap loss → land
 //! tello_lost_s = 1.0            # Tello silence → reported lost
@@ -70,13 +70,10 @@ pub struct TelloOptions {
     pub local_ip: Option<IpAddr>,
     pub state_port: Option<u16>,
     pub tello_port: Option<u16>,
-    pub rate_hz: Option<f64>,
     pub rc_rate_hz: Option<f64>,
     /// Resolved against the fleet file's directory.
     pub gains_file: Option<PathBuf>,
     pub takeoff_height_m: Option<f64>,
-    pub silence_hover_s: Option<f64>,
-    pub silence_land_s: Option<f64>,
     pub mocap_hover_s: Option<f64>,
     pub mocap_land_s: Option<f64>,
     pub tello_lost_s: Option<f64>,
@@ -87,17 +84,15 @@ pub struct TelloOptions {
     pub mocap: MocapOptions,
 }
 
-const KEYS: &[&str] = &[
+/// The Tello bridge's own keys (the runtime reads [`coflyers_bridge_runtime::COMMON_KEYS`]).
+pub const KEYS: &[&str] = &[
     "tello_ips",
     "local_ip",
     "state_port",
     "tello_port",
-    "rate_hz",
     "rc_rate_hz",
     "gains_file",
     "takeoff_height_m",
-    "silence_hover_s",
-    "silence_land_s",
     "mocap_hover_s",
     "mocap_land_s",
     "tello_lost_s",
@@ -124,18 +119,20 @@ impl TelloOptions {
     /// Reads `entry.bridge_options`; relative paths are resolved against `base_dir`.
     pub fn from_entry(entry: &FleetEntry, base_dir: &Path) -> Result<Self, BridgeOptionError> {
         let r = OptionReader::new(entry, "coflyers-bridge-tello");
-        r.reject_unknown(KEYS)?;
+        let keys: Vec<&str> = KEYS
+            .iter()
+            .chain(coflyers_bridge_runtime::COMMON_KEYS)
+            .copied()
+            .collect();
+        r.reject_unknown(&keys)?;
         Ok(Self {
             tello_ips: r.ips("tello_ips")?,
             local_ip: r.ip("local_ip")?,
             state_port: r.port("state_port")?,
             tello_port: r.port("tello_port")?,
-            rate_hz: r.positive("rate_hz")?,
             rc_rate_hz: r.positive("rc_rate_hz")?,
             gains_file: r.path_in("gains_file", base_dir)?,
             takeoff_height_m: r.positive("takeoff_height_m")?,
-            silence_hover_s: r.positive("silence_hover_s")?,
-            silence_land_s: r.positive("silence_land_s")?,
             mocap_hover_s: r.positive("mocap_hover_s")?,
             mocap_land_s: r.positive("mocap_land_s")?,
             tello_lost_s: r.positive("tello_lost_s")?,

@@ -4,14 +4,15 @@
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 use clap::Parser;
-use coflyers_bridge_tello::cli::{TelloBridgeArgs, resolve};
+use coflyers_bridge_runtime::BridgeArgs;
+use coflyers_bridge_tello::resolve::{TelloBridgeArgs, resolve};
 use coflyers_mocap::{Connection, UpAxis};
 use coflyers_wire::fleet::FleetFile;
 
 #[derive(Parser)]
 struct Cli {
     #[command(flatten)]
-    args: TelloBridgeArgs,
+    args: BridgeArgs<TelloBridgeArgs>,
 }
 
 fn load(dir: &std::path::Path, options: &str) -> (FleetFile, std::path::PathBuf) {
@@ -30,7 +31,7 @@ fn load(dir: &std::path::Path, options: &str) -> (FleetFile, std::path::PathBuf)
 fn args(path: &std::path::Path, extra: &[&str]) -> TelloBridgeArgs {
     let mut v = vec!["x", path.to_str().unwrap(), "--fleet", "t"];
     v.extend_from_slice(extra);
-    Cli::parse_from(v).args
+    Cli::parse_from(v).args.device
 }
 
 #[test]
@@ -41,21 +42,20 @@ fn every_option_is_read_and_flags_override() {
     let (file, path) = load(
         dir.path(),
         "tello_ips = [\"192.168.200.2\", \"192.168.200.9\"]\nlocal_ip = \"192.168.200.15\"\n\
-         state_port = 9890\ntello_port = 9889\nrate_hz = 120\nrc_rate_hz = 30\n\
-         gains_file = \"gains.txt\"\ntakeoff_height_m = 0.9\nsilence_hover_s = 0.4\n\
-         silence_land_s = 2\nmocap_hover_s = 0.3\nmocap_land_s = 1.5\ntello_lost_s = 2\n\
+         state_port = 9890\ntello_port = 9889\nrc_rate_hz = 30\n\
+         gains_file = \"gains.txt\"\ntakeoff_height_m = 0.9\n\
+         mocap_hover_s = 0.3\nmocap_land_s = 1.5\ntello_lost_s = 2\n\
          battery_land_pct = 15\nreply_timeout_s = 0.7\nmotion_timeout_s = 12\nattempts = 4\n\
          [fleet.bridge_options.mocap]\nkind = \"natnet\"\nserver = \"192.168.200.1\"\n\
          local = \"192.168.200.15\"\nconnection = \"unicast\"\ndata_port = 1600\n\
          command_port = 1601\nup_axis = \"z\"\nbody_ids = [11, 12]\n",
     );
     let entry = file.fleet("t").unwrap();
-    let r = resolve(&args(&path, &[]), entry, &file.base_dir()).unwrap();
+    let r = resolve(&args(&path, &[]), entry, &file.base_dir(), 100.0).unwrap();
     assert_eq!(
         r.local,
         SocketAddr::new(IpAddr::V4(Ipv4Addr::new(192, 168, 200, 15)), 9890)
     );
-    assert_eq!(r.rate_hz, 120.0);
     let d = &r.drones[1];
     assert_eq!(d.drone, 5);
     assert_eq!(d.tello_addr, "192.168.200.9:9889".parse().unwrap());
@@ -65,10 +65,7 @@ fn every_option_is_read_and_flags_override() {
     assert_eq!(d.timing.motion_timeout_s, 12.0);
     assert_eq!(d.gains.delta_t_s, 1.5);
     assert_eq!(d.gains.thrust_max_rc, 40.5);
-    assert_eq!(
-        (d.takeoff_height_m, d.silence_hover_s, d.silence_land_s),
-        (0.9, 0.4, 2.0)
-    );
+    assert_eq!(d.takeoff_height_m, 0.9);
     assert_eq!(
         (d.mocap_hover_s, d.mocap_land_s, d.tello_lost_s),
         (0.3, 1.5, 2.0)
@@ -89,16 +86,13 @@ fn every_option_is_read_and_flags_override() {
             "10.0.0.3",
             "--state-port",
             "8890",
-            "--silence-land-s",
-            "5",
             "--mocap-data-port",
             "1511",
         ],
     );
-    let r = resolve(&a, entry, &file.base_dir()).unwrap();
+    let r = resolve(&a, entry, &file.base_dir(), 100.0).unwrap();
     assert_eq!(r.drones[0].tello_addr, "10.0.0.2:9889".parse().unwrap());
     assert_eq!(r.local.port(), 8890);
-    assert_eq!(r.drones[0].silence_land_s, 5.0);
     assert_eq!(r.natnet.unwrap().data_port, 1511);
 }
 
@@ -113,6 +107,7 @@ fn defaults_are_the_original_ports_multicast_y_up_and_shipped_gains() {
         &args(&path, &[]),
         file.fleet("t").unwrap(),
         &file.base_dir(),
+        100.0,
     )
     .unwrap();
     assert_eq!(r.local.port(), 8890);
@@ -157,6 +152,7 @@ fn unknown_keys_and_bad_values_name_file_line_fleet_and_key() {
             &args(&path, &[]),
             file.fleet("t").unwrap(),
             &file.base_dir(),
+            100.0,
         )
         .unwrap_err();
         let e = format!("{e:#}");
@@ -173,6 +169,7 @@ fn unknown_keys_and_bad_values_name_file_line_fleet_and_key() {
         &args(&path, &[]),
         file.fleet("t").unwrap(),
         &file.base_dir(),
+        100.0,
     )
     .unwrap_err();
     assert!(
@@ -189,7 +186,8 @@ fn the_shipped_tello_fleet_files_resolve() {
         let file = FleetFile::load(&path).unwrap();
         let entry = file.fleet("tello").unwrap();
         let args = Cli::parse_from(["x", path.to_str().unwrap(), "--fleet", "tello"]).args;
-        let r = resolve(&args, entry, &file.base_dir()).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let r = resolve(&args.device, entry, &file.base_dir(), 100.0)
+            .unwrap_or_else(|e| panic!("{name}: {e:#}"));
         assert_eq!(r.drones.len(), tellos, "{name}");
         assert_eq!(r.local.port(), 8890, "{name}");
         let natnet = r.natnet.unwrap_or_else(|| panic!("{name}: no mocap"));

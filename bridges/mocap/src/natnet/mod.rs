@@ -361,6 +361,11 @@ impl NatNetSource {
         .map_err(io_err("reading the NatNet data socket address".to_string()))
     }
 
+    /// The sockets frames arrive on (for readiness polling; reading stays [`MocapSource::poll`]'s).
+    pub fn sockets(&self) -> impl Iterator<Item = &UdpSocket> {
+        self.data.iter().chain(std::iter::once(&self.command))
+    }
+
     /// The configuration.
     pub fn config(&self) -> &NatNetConfig {
         &self.config
