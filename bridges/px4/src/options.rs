@@ -7,9 +7,9 @@
 //! base_port = 14540         # vehicle i (i-th drone of the fleet) on base_port + i
 //! sysid_base = 1            # vehicle i has MAVLink system id sysid_base + i
 //! takeoff_height_m = 2.0    # TAKEOFF without a height
-//! rate_hz = 50              # bridge loop rate
-//! silence_hold_s = 0.5      # commander silence → hold
-//! silence_land_s = 3.0      # commander silence → land
+//! rate_hz = 50              # loop rate, [20, 1000] (the runtime's common keys, as
+//! silence_hover_s = 0.5     # commander silence → hold   silence_hover_s, silence_land_s
+//! silence_land_s = 3.0      # commander silence → land   and stop_timeout_s)
 //! spawn_grid = "coflyers"   # or { columns = 4, spacing_m = 2.0, origin_m = [0, 0, 0] }
 //! signing_key_file = "px4.key"   # MAVLink 2 signing: 64 hex digits, mode 0600, relative to
 //!                                # the fleet file; every vehicle link signs and checks
@@ -85,12 +85,6 @@ pub struct Px4Options {
     pub sysid_base: Option<u8>,
     /// Takeoff height when a TAKEOFF gives none, m.
     pub takeoff_height_m: Option<f64>,
-    /// Loop rate, Hz.
-    pub rate_hz: Option<f64>,
-    /// Commander silence → hold, s.
-    pub silence_hold_s: Option<f64>,
-    /// Commander silence → land, s.
-    pub silence_land_s: Option<f64>,
     /// Spawn grid of the vehicles without an explicit `spawn_enu_m`.
     pub spawn_grid: Option<SpawnGrid>,
     /// Per-vehicle entries, in the fleet's drone order (empty: none given).
@@ -101,14 +95,12 @@ pub struct Px4Options {
     pub signing_allow_unsigned: Option<bool>,
 }
 
-const KEYS: &[&str] = &[
+/// The PX4 bridge's own keys (the runtime reads [`coflyers_bridge_runtime::COMMON_KEYS`]).
+pub const KEYS: &[&str] = &[
     "host",
     "base_port",
     "sysid_base",
     "takeoff_height_m",
-    "rate_hz",
-    "silence_hold_s",
-    "silence_land_s",
     "spawn_grid",
     "vehicle",
     "signing_key_file",
@@ -139,7 +131,12 @@ impl Px4Options {
     /// Reads `entry.bridge_options`; every error names the file, line, fleet and key.
     pub fn from_entry(entry: &FleetEntry) -> Result<Self, BridgeOptionError> {
         let r = OptionReader::new(entry, "coflyers-bridge-px4");
-        r.reject_unknown(KEYS)?;
+        let keys: Vec<&str> = KEYS
+            .iter()
+            .chain(coflyers_bridge_runtime::COMMON_KEYS)
+            .copied()
+            .collect();
+        r.reject_unknown(&keys)?;
         let mut vehicles = Vec::new();
         if let Some(tables) = r.tables("vehicle")? {
             if tables.len() != entry.drones.len() {
@@ -161,9 +158,6 @@ impl Px4Options {
             base_port: r.port("base_port")?,
             sysid_base: r.integer::<u8>("sysid_base", 1..=255)?,
             takeoff_height_m: r.positive("takeoff_height_m")?,
-            rate_hz: r.positive("rate_hz")?,
-            silence_hold_s: r.positive("silence_hold_s")?,
-            silence_land_s: r.positive("silence_land_s")?,
             spawn_grid: SpawnGrid::read(&r, "spawn_grid")?,
             vehicles,
             signing_key_file: r.path_string("signing_key_file")?.map(str::to_string),
@@ -247,7 +241,7 @@ mod tests {
     #[test]
     fn every_key_is_read() {
         let o = load(
-            "host = \"0.0.0.0\"\nbase_port = 15000\nsysid_base = 10\ntakeoff_height_m = 1.5\nrate_hz = 40\nsilence_hold_s = 1\nsilence_land_s = 4.5\nspawn_grid = { columns = 2, spacing_m = 3.0, origin_m = [1, 2, 0] }\n\
+            "host = \"0.0.0.0\"\nbase_port = 15000\nsysid_base = 10\ntakeoff_height_m = 1.5\nrate_hz = 40\nsilence_hover_s = 1\nsilence_land_s = 4.5\nspawn_grid = { columns = 2, spacing_m = 3.0, origin_m = [1, 2, 0] }\n\
              [[fleet.bridge_options.vehicle]]\ndrone = 3\nport = 15100\n\
              [[fleet.bridge_options.vehicle]]\naddress = \"127.0.0.2\"\nsysid = 42\nspawn_enu_m = [5.0, -1.0, 0.5]\n",
         )
@@ -255,10 +249,6 @@ mod tests {
         assert_eq!(o.host.as_deref(), Some("0.0.0.0"));
         assert_eq!((o.base_port, o.sysid_base), (Some(15000), Some(10)));
         assert_eq!(o.takeoff_height_m, Some(1.5));
-        assert_eq!(
-            (o.rate_hz, o.silence_hold_s, o.silence_land_s),
-            (Some(40.0), Some(1.0), Some(4.5))
-        );
         let g = o.spawn_grid.unwrap();
         assert_eq!(g.offset(3).offset_m, [4.0, 5.0, 0.0]);
         assert_eq!(o.vehicles.len(), 2);

@@ -318,6 +318,8 @@ pub fn to_message(sp: &Setpoint, target_system: u8, time_boot_ms: u32) -> mav::M
                 body_pitch_rate: 0.0,
                 body_yaw_rate: a.body_yaw_rate_radps,
                 thrust: a.thrust_frac,
+                // MAVLink 2 extension; zero is trimmed from the frame (the same bytes as without it).
+                thrust_body: [0.0; 3],
             })
         }
     }

@@ -19,8 +19,8 @@
 //!   merely goes on does not re-engage): only a new ARM or TAKEOFF command (a change of command
 //!   kind, i.e. an operator decision) does. LAND and EMERGENCY still work. The flag clears when
 //!   an engage succeeds or the vehicle is disarmed on the ground;
-//! * commander silence → hold after `silence_hold_s`, land after `silence_land_s`, with
-//!   `FLAG_FAILSAFE` until the next command.
+//! * commander silence is the bridge runtime's watchdog: it calls [`Vehicle::hold`] (a position
+//!   hold streamed where the vehicle is) and [`Vehicle::land`] (AUTO.LAND), and flags the state.
 //!
 //! [`Vehicle::poll`] never blocks and does not allocate; the `*_blocking` helpers loop over it.
 //! Every `now_ns` argument is [`coflyers_wire::clock::monotonic_ns`] time.
@@ -107,13 +107,11 @@ pub struct VehicleConfig {
     pub ack_attempts: u32,
     /// How long the setpoint stream runs before we ask for OFFBOARD, s (PX4 ≥ 1.16 wants > 1).
     pub prestream_s: f64,
-    /// Commander silence after which a flying vehicle holds its position, s.
-    pub silence_hold_s: f64,
-    /// Commander silence after which it lands, s.
-    pub silence_land_s: f64,
     /// Time constant of the low-pass filter on the velocity differences that give the
     /// acceleration, s.
     pub accel_filter_tau_s: f64,
+    /// Position data (LOCAL_POSITION_NED) older than this: pose invalid, not flying, s.
+    pub data_timeout_s: f64,
     /// MAVLink 2 message signing (real vehicles over WiFi); `None` sends unsigned.
     pub signing: Option<Signing>,
 }
@@ -174,9 +172,8 @@ impl VehicleConfig {
             ack_timeout_s: 1.0,
             ack_attempts: 3,
             prestream_s: 1.2,
-            silence_hold_s: 0.5,
-            silence_land_s: 3.0,
             accel_filter_tau_s: 0.1,
+            data_timeout_s: 0.5,
             signing: None,
         }
     }
@@ -243,6 +240,120 @@ pub enum VehicleError {
     },
 }
 
+/// Messages read per [`Vehicle::receive`] (bounded work under a flood).
+const MAX_MESSAGES_PER_RECEIVE: usize = 1024;
+/// How long a rejection waits for PX4's reason after the ack, ns.
+const REASON_WAIT_NS: u64 = 500_000_000;
+/// Pending notes held.
+const NOTES: usize = 4;
+
+/// Something about the link to a vehicle that the bridge says once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Note {
+    /// No heartbeat ever arrived.
+    NoHeartbeat { waited_s: f64 },
+    /// Messages from another system id arrive on the vehicle's port.
+    ForeignSystem { sysid: u32 },
+    /// The heartbeat stopped: reported lost.
+    HeartbeatLost,
+    /// The heartbeat is back.
+    HeartbeatBack,
+    /// Position data stopped: pose invalid, not flying.
+    DataStopped { timeout_s: f64 },
+}
+
+impl std::fmt::Display for Note {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoHeartbeat { waited_s } => write!(
+                f,
+                "no heartbeat from the vehicle after {waited_s:.1} s (is PX4 running and sending to this port?)"
+            ),
+            Self::ForeignSystem { sysid } => write!(
+                f,
+                "messages from system id {sysid} on this port are ignored: check `sysid` / `sysid_base`"
+            ),
+            Self::HeartbeatLost => write!(f, "heartbeat lost: reported lost"),
+            Self::HeartbeatBack => write!(f, "heartbeat back"),
+            Self::DataStopped { timeout_s } => write!(
+                f,
+                "no position data for {timeout_s} s: reported pose invalid, not flying"
+            ),
+        }
+    }
+}
+
+/// A rejected command waiting for PX4's reason.
+#[derive(Clone, Copy, Debug)]
+struct Rejection {
+    what: &'static str,
+    result: mav::MavResult,
+    since_ns: u64,
+    acked_ns: u64,
+}
+
+/// Chunks of one STATUSTEXT reassembled (`id`, `chunk_seq`; `id` 0 is a single message).
+#[derive(Clone, Debug)]
+struct StatusText {
+    buf: [u8; STATUSTEXT_MAX],
+    len: usize,
+    id: u16,
+    complete: bool,
+    since_ns: u64,
+}
+
+/// Chunks kept per STATUSTEXT (PX4 splits a text longer than 50 bytes; bounded).
+const STATUSTEXT_CHUNKS: usize = 8;
+const STATUSTEXT_MAX: usize = 50 * STATUSTEXT_CHUNKS;
+
+impl Default for StatusText {
+    fn default() -> Self {
+        Self {
+            buf: [0; STATUSTEXT_MAX],
+            len: 0,
+            id: 0,
+            complete: false,
+            since_ns: 0,
+        }
+    }
+}
+
+impl StatusText {
+    /// Adds one STATUSTEXT chunk received at `now_ns`.
+    fn add(&mut self, id: u16, chunk_seq: u8, text: &[u8], now_ns: u64) {
+        let n = text.iter().position(|&b| b == 0).unwrap_or(text.len());
+        if id == 0 || id != self.id || self.complete {
+            // A new text (a single message, or the first chunk seen of another id).
+            self.buf = [0; STATUSTEXT_MAX];
+            self.len = 0;
+            self.id = id;
+            self.complete = false;
+            self.since_ns = now_ns;
+        }
+        let at = usize::from(chunk_seq) * 50;
+        if at + n > STATUSTEXT_MAX {
+            self.complete = true;
+            return;
+        }
+        self.buf[at..at + n].copy_from_slice(&text[..n]);
+        self.len = self.len.max(at + n);
+        // The last chunk is the one that ends before its 50 bytes; a single message is whole.
+        if id == 0 || n < text.len().min(50) {
+            self.complete = true;
+        }
+    }
+
+    /// The whole text, if one finished that began at or after `since_ns`.
+    fn complete_since(&self, since_ns: u64) -> Option<&[u8]> {
+        (self.complete && self.since_ns >= since_ns && self.len > 0).then(|| &self.buf[..self.len])
+    }
+
+    /// What arrived of a text that began at or after `since_ns`.
+    fn partial_since(&self, since_ns: u64) -> Option<&[u8]> {
+        (self.since_ns >= since_ns && self.len > 0).then(|| &self.buf[..self.len])
+    }
+}
+
 /// Least time between two engage attempts started by TAKEOFF, ns.
 const TAKEOFF_ENGAGE_RETRY_NS: u64 = 5_000_000_000;
 
@@ -278,6 +389,7 @@ struct Pending {
 pub struct Vehicle {
     cfg: VehicleConfig,
     conn: mavlink::Connection<mav::MavMessage>,
+    poll_socket: UdpSocket,
     local_addr: std::net::SocketAddr,
     mapper: SetpointMapper,
     setpoint: Option<Setpoint>,
@@ -292,9 +404,15 @@ pub struct Vehicle {
     state: DroneState,
     yaw_enu_rad: f64,
     have_position: bool,
-    statustext: [u8; 50],
-    statustext_len: usize,
-    statustext_ns: u64,
+    statustext: StatusText,
+    rejection: Option<Rejection>,
+    /// When the newest LOCAL_POSITION_NED arrived (monotonic).
+    position_ns: Option<u64>,
+    notes: [Option<Note>; NOTES],
+    noted_foreign: bool,
+    noted_never: bool,
+    noted_lost: bool,
+    noted_stale: bool,
     pending: Option<Pending>,
     outcome: Option<Result<&'static str, VehicleError>>,
     /// When a TAKEOFF last started the engage sequence (retried at most every 5 s, as the
@@ -302,8 +420,6 @@ pub struct Vehicle {
     takeoff_engage_ns: Option<u64>,
     engage: EngageStage,
     confirm_since_ns: u64,
-    last_command_ns: Option<u64>,
-    failsafe: u8,
     /// The vehicle left OFFBOARD by itself after we engaged it.
     vehicle_failsafe: bool,
     /// The last engage failed: not available to the swarm until one succeeds.
@@ -339,6 +455,8 @@ impl Vehicle {
             .ok_or_else(|| open_err(io::Error::new(io::ErrorKind::InvalidInput, "no address")))?;
         let socket = UdpSocket::bind(addr).map_err(open_err)?;
         let local_addr = socket.local_addr().map_err(open_err)?;
+        // A second handle on the same socket for readiness polling (mavlink owns the first).
+        let poll_socket = socket.try_clone().map_err(open_err)?;
         let mut conn = UdpConfig::from_socket(socket, UdpMode::Udpin)
             .and_then(|c| c.connect::<mav::MavMessage>())
             .map_err(open_err)?;
@@ -367,6 +485,7 @@ impl Vehicle {
         Ok(Self {
             mapper,
             conn,
+            poll_socket,
             local_addr,
             setpoint: None,
             stream_since_ns: 0,
@@ -380,16 +499,19 @@ impl Vehicle {
             state,
             yaw_enu_rad: 0.0,
             have_position: false,
-            statustext: [0; 50],
-            statustext_len: 0,
-            statustext_ns: 0,
+            statustext: StatusText::default(),
+            rejection: None,
+            position_ns: None,
+            notes: [None; NOTES],
+            noted_foreign: false,
+            noted_never: false,
+            noted_lost: false,
+            noted_stale: false,
             pending: None,
             outcome: None,
             takeoff_engage_ns: None,
             engage: EngageStage::Idle,
             confirm_since_ns: 0,
-            last_command_ns: None,
-            failsafe: 0,
             vehicle_failsafe: false,
             unavailable: false,
             last_kind: None,
@@ -403,6 +525,11 @@ impl Vehicle {
     /// The configuration.
     pub fn config(&self) -> &VehicleConfig {
         &self.cfg
+    }
+
+    /// The vehicle's socket (a handle for readiness polling; reading stays [`Vehicle::poll`]'s).
+    pub fn socket(&self) -> &UdpSocket {
+        &self.poll_socket
     }
 
     /// The UDP port we listen on.
@@ -451,6 +578,88 @@ impl Vehicle {
         self.state
     }
 
+    /// The state to publish at `now_ns`: the vehicle's newest data, but a vehicle whose
+    /// position data stopped for `data_timeout_s` is `FLAG_POSE_INVALID` and not flying (its
+    /// last known state is not evidence that it flies).
+    pub fn state_at(&self, now_ns: u64) -> DroneState {
+        let mut s = self.state;
+        if self.data_stale(now_ns) {
+            s.flags |= DroneState::FLAG_POSE_INVALID;
+            s.flags &= !DroneState::FLAG_FLYING;
+        }
+        s
+    }
+
+    fn data_stale(&self, now_ns: u64) -> bool {
+        self.position_ns
+            .is_some_and(|t| now_ns.saturating_sub(t) as f64 * 1e-9 > self.cfg.data_timeout_s)
+    }
+
+    /// Takes the oldest unreported note (each said once: no heartbeat ever, another system id
+    /// on the port, heartbeat lost, data stopped).
+    pub fn take_note(&mut self) -> Option<Note> {
+        let k = self.notes.iter().position(Option::is_some)?;
+        self.notes[k].take()
+    }
+
+    fn note(&mut self, n: Note) {
+        if let Some(slot) = self.notes.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(n);
+        }
+    }
+
+    /// The once-said notes about the link to the vehicle.
+    fn watch(&mut self, now_ns: u64) {
+        let waited_s = now_ns.saturating_sub(self.start_ns) as f64 * 1e-9;
+        if self.vehicle_heartbeat_ns.is_none()
+            && !self.noted_never
+            && waited_s > self.cfg.heartbeat_timeout_s
+        {
+            self.noted_never = true;
+            self.note(Note::NoHeartbeat { waited_s });
+        }
+        let lost = self.vehicle_heartbeat_ns.is_some() && !self.connected(now_ns);
+        if lost != self.noted_lost {
+            self.noted_lost = lost;
+            self.note(if lost {
+                Note::HeartbeatLost
+            } else {
+                Note::HeartbeatBack
+            });
+        }
+        let stale = self.data_stale(now_ns);
+        if stale != self.noted_stale {
+            self.noted_stale = stale;
+            if stale {
+                self.note(Note::DataStopped {
+                    timeout_s: self.cfg.data_timeout_s,
+                });
+            }
+        }
+    }
+
+    /// Reports a pending rejection once PX4's reason is whole (or waited for long enough, or
+    /// `force`).
+    fn finish_rejection(&mut self, now_ns: u64, force: bool) {
+        let Some(r) = self.rejection else { return };
+        let text = self.statustext.complete_since(r.since_ns);
+        if text.is_none() && !force && now_ns.saturating_sub(r.acked_ns) < REASON_WAIT_NS {
+            return;
+        }
+        let reason = text
+            .or_else(|| self.statustext.partial_since(r.since_ns))
+            .map(|b| String::from_utf8_lossy(b).into_owned())
+            .unwrap_or_default();
+        self.rejection = None;
+        self.outcome = Some(Err(VehicleError::Rejected {
+            drone: self.cfg.drone,
+            sysid: self.cfg.target_system,
+            what: r.what,
+            result: r.result,
+            reason,
+        }));
+    }
+
     /// Takes the result of the last finished one-shot command or engage sequence:
     /// `Ok(what)` or the error naming the vehicle.
     pub fn take_outcome(&mut self) -> Option<Result<&'static str, VehicleError>> {
@@ -471,10 +680,6 @@ impl Vehicle {
 
     /// Applies one commander command (and notes that the commander is alive).
     pub fn apply(&mut self, cmd: &DroneCommand, now_ns: u64) {
-        self.last_command_ns = Some(now_ns);
-        if self.failsafe != 0 {
-            self.failsafe = 0;
-        }
         let edge = cmd.is_valid() && self.last_kind != Some(cmd.kind);
         if cmd.is_valid() {
             self.last_kind = Some(cmd.kind);
@@ -597,15 +802,9 @@ impl Vehicle {
     /// Drains received messages, sends our heartbeat and the setpoint stream when due, retries
     /// or times out the pending command, advances the engage sequence and the failsafes.
     pub fn poll(&mut self, now_ns: u64) {
-        loop {
-            match self.conn.try_recv() {
-                Ok((header, msg)) => self.handle(header, &msg, now_ns),
-                Err(MessageReadError::Io(e)) if e.kind() == io::ErrorKind::WouldBlock => break,
-                Err(MessageReadError::Io(e)) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(MessageReadError::Io(_)) => break,
-                Err(MessageReadError::Parse(_)) => {}
-            }
-        }
+        self.receive(now_ns);
+        self.watch(now_ns);
+        self.finish_rejection(now_ns, false);
         if self.heartbeats_sent == 0
             || now_ns.saturating_sub(self.last_heartbeat_ns) >= 1_000_000_000
         {
@@ -686,11 +885,31 @@ impl Vehicle {
             }
         }
         self.update_flags(now_ns);
-        self.run_failsafe(now_ns);
+    }
+
+    /// Drains every received message (bounded per call) without sending anything.
+    pub fn receive(&mut self, now_ns: u64) {
+        for _ in 0..MAX_MESSAGES_PER_RECEIVE {
+            match self.conn.try_recv() {
+                Ok((header, msg)) => self.handle(header, &msg, now_ns),
+                Err(MessageReadError::Io(e)) if e.kind() == io::ErrorKind::WouldBlock => break,
+                Err(MessageReadError::Io(e)) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(MessageReadError::Io(_)) => break,
+                Err(MessageReadError::Parse(_)) => {}
+            }
+        }
     }
 
     fn handle(&mut self, header: MavHeader, msg: &mav::MavMessage, now_ns: u64) {
         if header.system_id != u32::from(self.cfg.target_system) {
+            if !self.noted_foreign
+                && !matches!(msg, mav::MavMessage::HEARTBEAT(h) if h.mavtype == mav::MavType::MAV_TYPE_GCS)
+            {
+                self.noted_foreign = true;
+                self.note(Note::ForeignSystem {
+                    sysid: header.system_id,
+                });
+            }
             return;
         }
         match msg {
@@ -728,6 +947,7 @@ impl Vehicle {
                 self.state.velocity_mps = v_enu;
                 self.state.stamp_ns = unix_ns();
                 self.have_position = true;
+                self.position_ns = Some(now_ns);
             }
             mav::MavMessage::ATTITUDE_QUATERNION(a) => {
                 let q = [a.q1, a.q2, a.q3, a.q4].map(f64::from);
@@ -747,11 +967,8 @@ impl Vehicle {
                 self.landed_state = e.landed_state;
             }
             mav::MavMessage::STATUSTEXT(s) => {
-                let bytes: &[u8] = &s.text[..];
-                let n = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-                self.statustext[..n].copy_from_slice(&bytes[..n]);
-                self.statustext_len = n;
-                self.statustext_ns = now_ns;
+                self.statustext.add(s.id, s.chunk_seq, &s.text[..], now_ns);
+                self.finish_rejection(now_ns, false);
             }
             mav::MavMessage::COMMAND_ACK(a) => self.handle_ack(a, now_ns),
             _ => {}
@@ -813,18 +1030,15 @@ impl Vehicle {
                 let during_engage = self.engage != EngageStage::Idle;
                 self.engage = EngageStage::Idle;
                 self.unavailable |= during_engage;
-                let reason = if self.statustext_ns >= p.first_sent_ns && self.statustext_len > 0 {
-                    String::from_utf8_lossy(&self.statustext[..self.statustext_len]).into_owned()
-                } else {
-                    String::new()
-                };
-                self.outcome = Some(Err(VehicleError::Rejected {
-                    drone: self.cfg.drone,
-                    sysid: self.cfg.target_system,
+                // PX4's reason (STATUSTEXT, maybe in chunks) may come before or after the ack:
+                // the rejection is reported once the text is whole, or after REASON_WAIT_NS.
+                self.rejection = Some(Rejection {
                     what: p.what,
                     result,
-                    reason,
-                }));
+                    since_ns: p.first_sent_ns,
+                    acked_ns: now_ns,
+                });
+                self.finish_rejection(now_ns, false);
             }
         }
     }
@@ -852,29 +1066,25 @@ impl Vehicle {
         if self.unavailable {
             f |= DroneState::FLAG_LOST | DroneState::FLAG_FAILSAFE;
         }
-        if self.failsafe != 0 || self.vehicle_failsafe {
+        if self.vehicle_failsafe {
             f |= DroneState::FLAG_FAILSAFE;
         }
         self.state.flags = f;
     }
 
-    fn run_failsafe(&mut self, now_ns: u64) {
-        let Some(last) = self.last_command_ns else {
-            return;
-        };
-        if !self.flying() {
-            return;
-        }
-        let silent_s = now_ns.saturating_sub(last) as f64 * 1e-9;
-        if self.failsafe < 1 && silent_s >= self.cfg.silence_hold_s {
-            self.failsafe = 1;
+    /// Holds the position where the vehicle is (the runtime's silence hold), if it flies.
+    pub fn hold(&mut self, now_ns: u64) {
+        if self.flying() {
             let sp = self
                 .mapper
                 .position(self.state.position_m, self.yaw_enu_rad);
             self.stream(sp, now_ns);
         }
-        if self.failsafe < 2 && silent_s >= self.cfg.silence_land_s {
-            self.failsafe = 2;
+    }
+
+    /// Lands (AUTO.LAND; the runtime's silence land and stop policy), if it flies.
+    pub fn land(&mut self, now_ns: u64) {
+        if self.flying() {
             self.start_one_shot(OneShot::Land, now_ns);
         }
     }

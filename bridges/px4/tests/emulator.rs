@@ -274,12 +274,9 @@ fn a_silent_vehicle_is_reported_lost() {
 }
 
 #[test]
-fn commander_silence_holds_then_lands() {
+fn the_runtimes_silence_hold_then_land_hold_in_the_air_and_land() {
     require_pymavlink();
-    let mut c = config(1, 2, [5.0, 5.0, 0.0]);
-    c.silence_hold_s = 0.5;
-    c.silence_land_s = 2.0;
-    let mut v = Vehicle::open(c, monotonic_ns()).expect("open");
+    let mut v = Vehicle::open(config(1, 2, [5.0, 5.0, 0.0]), monotonic_ns()).expect("open");
     let _emu = spawn_emulator(v.local_port(), 2, &[]);
     v.wait_heartbeat_blocking(10.0).expect("heartbeat");
     v.engage_blocking(10.0).expect("engage");
@@ -289,24 +286,117 @@ fn commander_silence_holds_then_lands() {
         "takeoff",
         |s| (s.position_m[2] - 1.0).abs() < 0.05 && s.flags & DroneState::FLAG_FLYING != 0,
     );
-    // The commander goes silent: first the failsafe flag (hold), then a landing.
+    // The commander goes silent: the runtime's watchdog holds (the vehicle stays up), then lands.
+    v.hold(monotonic_ns());
     let t0 = monotonic_ns();
-    let mut saw_hold_in_air = false;
+    while monotonic_ns() - t0 < 1_000_000_000 {
+        v.poll(monotonic_ns());
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let s = v.state();
+    assert!(
+        s.position_m[2] > 0.9 && s.flags & DroneState::FLAG_FLYING != 0,
+        "{s:?}"
+    );
+    v.land(monotonic_ns());
     loop {
         let now = monotonic_ns();
         v.poll(now);
         let s = v.state();
-        if s.flags & DroneState::FLAG_FAILSAFE != 0 && s.position_m[2] > 0.9 {
-            saw_hold_in_air = true;
-        }
-        if saw_hold_in_air && s.position_m[2].abs() < 0.02 && s.flags & DroneState::FLAG_FLYING == 0
-        {
+        if s.position_m[2].abs() < 0.02 && s.flags & DroneState::FLAG_FLYING == 0 {
             break;
         }
-        assert!(now - t0 < 20_000_000_000, "no failsafe landing: {s:?}");
+        assert!(now - t0 < 30_000_000_000, "no landing: {s:?}");
         std::thread::sleep(Duration::from_millis(2));
     }
     assert!(matches!(v.take_outcome(), Some(Ok("land")) | None));
+}
+
+#[test]
+fn a_chunked_arm_rejection_reason_that_follows_the_ack_is_reported_whole() {
+    require_pymavlink();
+    let reason = "Arming denied: Resolve system health failures first";
+    let mut v = Vehicle::open(config(4, 5, [0.0; 3]), monotonic_ns()).expect("open");
+    let _emu = spawn_emulator(v.local_port(), 5, &["--deny-arm", reason]);
+    v.wait_heartbeat_blocking(10.0).expect("heartbeat");
+    let e = v.engage_blocking(15.0).expect_err("arming must be denied");
+    match &e {
+        VehicleError::Rejected {
+            what, reason: got, ..
+        } => {
+            assert_eq!(*what, "arming");
+            assert_eq!(got, reason);
+        }
+        other => panic!("wrong error: {other}"),
+    }
+}
+
+#[test]
+fn a_vehicle_whose_data_stopped_is_not_flying_and_is_named_once() {
+    require_pymavlink();
+    let mut v = Vehicle::open(config(3, 4, [0.0; 3]), monotonic_ns()).expect("open");
+    let mut emu = spawn_emulator(v.local_port(), 4, &[]);
+    v.wait_heartbeat_blocking(10.0).expect("heartbeat");
+    v.engage_blocking(10.0).expect("engage");
+    fly_until(
+        &mut v,
+        &cmd(3, CommandKind::TAKEOFF, &[1.0]),
+        "takeoff",
+        |s| s.flags & DroneState::FLAG_FLYING != 0 && s.position_m[2] > 0.5,
+    );
+    while v.take_note().is_some() {}
+    // The vehicle's position stream stops (heartbeats go on).
+    emu.tell("mute-position 30");
+    let t0 = monotonic_ns();
+    let s = loop {
+        let now = monotonic_ns();
+        v.poll(now);
+        let s = v.state_at(now);
+        if s.flags & DroneState::FLAG_FLYING == 0 {
+            break s;
+        }
+        assert!(now - t0 < 10_000_000_000, "still flying: {s:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    assert_ne!(s.flags & DroneState::FLAG_POSE_INVALID, 0, "{s:?}");
+    let notes: Vec<_> = std::iter::from_fn(|| v.take_note()).collect();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.to_string().contains("no position data")),
+        "{notes:?}"
+    );
+    v.poll(monotonic_ns());
+    assert!(v.take_note().is_none(), "said once");
+}
+
+#[test]
+fn no_heartbeat_ever_and_a_foreign_sysid_are_each_said_once() {
+    require_pymavlink();
+    let mut c = config(2, 9, [0.0; 3]);
+    c.heartbeat_timeout_s = 0.5;
+    let mut v = Vehicle::open(c, monotonic_ns()).expect("open");
+    // The vehicle on the port is system 3, not the configured 9.
+    let _emu = spawn_emulator(v.local_port(), 3, &[]);
+    let t0 = monotonic_ns();
+    let mut notes = Vec::new();
+    while monotonic_ns() - t0 < 3_000_000_000 {
+        v.poll(monotonic_ns());
+        notes.extend(std::iter::from_fn(|| v.take_note()));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let text: Vec<String> = notes.iter().map(|n| n.to_string()).collect();
+    assert_eq!(
+        text.iter().filter(|t| t.contains("system id 3")).count(),
+        1,
+        "{text:?}"
+    );
+    assert_eq!(
+        text.iter().filter(|t| t.contains("no heartbeat")).count(),
+        1,
+        "{text:?}"
+    );
+    assert_ne!(v.state().flags & DroneState::FLAG_LOST, 0);
 }
 
 /// Streams `c` for `seconds` (as a commander at 50 Hz), returning every state seen and the

@@ -2,14 +2,15 @@
 //! Gazebo spawn grid it documents.
 
 use clap::Parser;
-use coflyers_bridge_px4::cli::{Px4BridgeArgs, vehicle_configs};
 use coflyers_bridge_px4::options::Px4Options;
+use coflyers_bridge_px4::resolve::{Px4BridgeArgs, vehicle_configs};
+use coflyers_bridge_runtime::BridgeArgs;
 use coflyers_wire::fleet::FleetFile;
 
 #[derive(Parser)]
 struct Cli {
     #[command(flatten)]
-    args: Px4BridgeArgs,
+    args: BridgeArgs<Px4BridgeArgs>,
 }
 
 #[test]
@@ -18,7 +19,9 @@ fn fleet_px4_sitl4_gives_ports_14540_up_sysids_from_1_and_a_3_m_grid() {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fleet_px4_sitl4.toml");
     let file = FleetFile::load(&path).unwrap();
     let entry = file.require("px4").unwrap();
-    let args = Cli::parse_from(["x", path.to_str().unwrap(), "--fleet", "px4"]).args;
+    let args = Cli::parse_from(["x", path.to_str().unwrap(), "--fleet", "px4"])
+        .args
+        .device;
     let options = Px4Options::from_entry(entry).unwrap();
     let v = vehicle_configs(entry, &args, &options, &file.base_dir()).unwrap();
     assert_eq!(v.len(), 4);

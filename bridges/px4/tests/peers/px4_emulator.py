@@ -66,6 +66,7 @@ def main():
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--sysid", type=int, default=1)
     ap.add_argument("--never-ack-arm", action="store_true")
+    ap.add_argument("--deny-arm", default=None, help="refuse arming with this reason (ack first, then the text)")
     ap.add_argument("--of-loss-s", type=float, default=1.0)
     ap.add_argument("--obl-act", choices=["land", "hold"], default="land")
     ap.add_argument("--signing-key", default=None)
@@ -94,6 +95,18 @@ def main():
     last_sp = None
     landed = True
     stall_until = 0.0
+    mute_pos_until = 0.0
+    text_id = [0]
+
+    def statustext(severity, text):
+        """PX4's way: a text longer than 50 bytes goes out in 50-byte chunks sharing an id."""
+        data = text.encode()
+        if len(data) < 50:
+            m.mav.statustext_send(severity, data, 0, 0)
+            return
+        text_id[0] = (text_id[0] % 65535) + 1
+        for seq, i in enumerate(range(0, len(data) + 1, 50)):
+            m.mav.statustext_send(severity, data[i : i + 50], text_id[0], seq)
 
     t0 = time.monotonic()
     next_hb = next_pos = next_att = next_ext = next_bat = t0
@@ -118,6 +131,9 @@ def main():
             if len(words) == 2 and words[0] == "stall":
                 stall_until = now + float(words[1])
                 log("stalling setpoints for %s s" % words[1])
+            if len(words) == 2 and words[0] == "mute-position":
+                mute_pos_until = now + float(words[1])
+                log("no LOCAL_POSITION_NED for %s s" % words[1])
         # Receive everything pending.
         while True:
             try:
@@ -172,6 +188,12 @@ def main():
                     if msg.param1 == 1.0:
                         if args.never_ack_arm:
                             log("arm request ignored")
+                            continue
+                        if args.deny_arm:
+                            # PX4 acks first; the reason follows in STATUSTEXT chunks.
+                            ack(c, mv.MAV_RESULT_TEMPORARILY_REJECTED)
+                            statustext(mv.MAV_SEVERITY_CRITICAL, args.deny_arm)
+                            log("arming denied")
                             continue
                         armed = True
                         log("armed")
@@ -256,7 +278,9 @@ def main():
                 mv.MAV_TYPE_QUADROTOR, mv.MAV_AUTOPILOT_PX4, base, custom_mode(),
                 mv.MAV_STATE_ACTIVE if armed else mv.MAV_STATE_STANDBY,
             )
-        if now >= next_pos:
+        if now >= next_pos and now < mute_pos_until:
+            next_pos = now + 0.02
+        elif now >= next_pos:
             next_pos = now + 0.02
             m.mav.local_position_ned_send(boot_ms, pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
         if now >= next_att:

@@ -1,29 +1,21 @@
-//! The bridge process: one fleet of the fleet file, one [`Vehicle`] per drone (PX4 SITL
-//! instance i on udpin port `base_port + i`, system id `sysid_base + i`, or what the fleet's
-//! [`Px4Options`] say), the fleet's link to the commander, a fixed-rate loop.
+//! The PX4 bridge's own arguments and the vehicles' configurations: one [`VehicleConfig`] per
+//! drone (PX4 SITL instance i on udpin port `base_port + i`, system id `sysid_base + i`, or
+//! what the fleet's [`Px4Options`] say).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use coflyers_wire::clock::{monotonic_ns, unix_ns};
-use coflyers_wire::fleet::{BridgeKind, FleetEntry, FleetFile, open_bridge_link};
-use coflyers_wire::link::LinkTiming;
-use coflyers_wire::message::{DroneState, MAX_FLEET_DRONES};
+use coflyers_wire::fleet::FleetEntry;
 
 use crate::frames::SpawnOffset;
 use crate::options::{Px4Options, SpawnGrid};
-use crate::vehicle::{Signing, Vehicle, VehicleConfig};
+use crate::vehicle::{Signing, VehicleConfig};
 
-/// Flies the PX4 vehicles of one fleet of FLEET_FILE in OFFBOARD over MAVLink UDP. Every
-/// option not given here comes from the fleet's `[fleet.bridge_options]`, then the default.
-#[derive(Args, Debug)]
+/// The PX4 bridge's own arguments (after the runtime's common ones). Every option not given
+/// here comes from the fleet's `[fleet.bridge_options]`, then the default.
+#[derive(Args, Debug, Clone, Default)]
 pub struct Px4BridgeArgs {
-    /// The fleet file (TOML).
-    pub fleet_file: PathBuf,
-    /// Name of the fleet to fly.
-    #[arg(long)]
-    pub fleet: String,
     /// Address we listen on for the vehicles' MAVLink (default 127.0.0.1); overrides every
     /// vehicle's `address`.
     #[arg(long)]
@@ -42,22 +34,10 @@ pub struct Px4BridgeArgs {
     /// Takeoff height when the command gives none, m (default 2).
     #[arg(long)]
     pub takeoff_height_m: Option<f64>,
-    /// Loop rate (states out, setpoints checked), Hz (default 50).
-    #[arg(long)]
-    pub rate_hz: Option<f64>,
-    /// Commander silence after which a flying vehicle holds, s (default 0.5).
-    #[arg(long)]
-    pub silence_hold_s: Option<f64>,
-    /// Commander silence after which it lands, s (default 3).
-    #[arg(long)]
-    pub silence_land_s: Option<f64>,
     /// MAVLink 2 signing key file (64 hex digits, mode 0600): sign every message and accept
     /// only validly signed ones (default: `bridge_options.signing_key_file`, else unsigned).
     #[arg(long)]
     pub signing_key_file: Option<PathBuf>,
-    /// No per-event messages on stderr (errors are always printed).
-    #[arg(short, long)]
-    pub quiet: bool,
 }
 
 /// The vehicles' configurations for `entry`: command line, then `bridge_options`, then the
@@ -139,25 +119,11 @@ pub fn vehicle_configs(
         if let Some(h) = args.takeoff_height_m.or(options.takeoff_height_m) {
             c.takeoff_height_m = h;
         }
-        if let Some(s) = args.silence_hold_s.or(options.silence_hold_s) {
-            c.silence_hold_s = s;
-        }
-        if let Some(s) = args.silence_land_s.or(options.silence_land_s) {
-            c.silence_land_s = s;
-        }
         if !(c.takeoff_height_m.is_finite() && c.takeoff_height_m > 0.0) {
             bail!(
                 "fleet `{}`: takeoff height {} m: must be > 0",
                 entry.name,
                 c.takeoff_height_m
-            );
-        }
-        if !(c.silence_hold_s > 0.0 && c.silence_land_s > c.silence_hold_s) {
-            bail!(
-                "fleet `{}`: silence_hold_s {} and silence_land_s {}: need 0 < hold < land",
-                entry.name,
-                c.silence_hold_s,
-                c.silence_land_s
             );
         }
         if let Some(o) = out.iter().find(|o| o.address == c.address) {
@@ -197,120 +163,19 @@ pub fn read_signing_key(path: &Path) -> Result<[u8; 32]> {
         .with_context(|| format!("{}: expected 64 hex digits (a 32-byte key)", path.display()))
 }
 
-/// Runs the bridge until SIGINT / SIGTERM.
-pub fn run(args: &Px4BridgeArgs) -> Result<()> {
-    let file = FleetFile::load(&args.fleet_file)?;
-    let entry = file.require(&args.fleet)?;
-    if entry.bridge != BridgeKind::Px4 && !args.quiet {
-        eprintln!(
-            "coflyers-bridge-px4: note: fleet `{}` is declared bridge = \"{}\"",
-            entry.name,
-            entry.bridge.as_str()
-        );
-    }
-    if entry.drones.len() > MAX_FLEET_DRONES {
-        bail!(
-            "fleet `{}`: more than {MAX_FLEET_DRONES} drones",
-            entry.name
-        );
-    }
-    let options = Px4Options::from_entry(entry)?;
-    let rate_hz = args.rate_hz.or(options.rate_hz).unwrap_or(50.0);
-    if !(rate_hz.is_finite() && (20.0..=1000.0).contains(&rate_hz)) {
-        bail!(
-            "fleet `{}`: rate_hz {rate_hz}: must be in [20, 1000]",
-            entry.name
-        );
-    }
-    let configs = vehicle_configs(entry, args, &options, &file.base_dir())?;
-    let now = monotonic_ns();
-    let mut vehicles = Vec::with_capacity(configs.len());
-    for c in configs {
-        vehicles.push(Vehicle::open(c, now).with_context(|| format!("fleet `{}`", entry.name))?);
-    }
-    let mut link = open_bridge_link(entry, &file.base_dir(), LinkTiming::default())?;
-    coflyers_wire::stop::install();
-    if !args.quiet {
-        eprintln!(
-            "coflyers-bridge-px4: fleet `{}`: {} vehicles {:?} on {}{}, link {}",
-            entry.name,
-            vehicles.len(),
-            entry.drones,
-            vehicles
-                .iter()
-                .map(|v| format!(
-                    "{} (sysid {})",
-                    v.config().address,
-                    v.config().target_system
-                ))
-                .collect::<Vec<_>>()
-                .join(", "),
-            if vehicles.iter().any(|v| v.config().signing.is_some()) {
-                ", MAVLink 2 signed"
-            } else {
-                ""
-            },
-            link.describe()
-        );
-    }
-    let period_ns = (1e9 / rate_hz) as u64;
-    let mut states = [DroneState::default(); MAX_FLEET_DRONES];
-    let mut deadline = monotonic_ns();
-    while !coflyers_wire::stop::requested() {
-        let now = monotonic_ns();
-        link.poll(unix_ns(), &mut |c| {
-            if let Some(v) = vehicles.iter_mut().find(|v| v.config().drone == c.drone) {
-                v.apply(c, now);
-            }
-        })
-        .with_context(|| format!("fleet `{}`: receiving commands", entry.name))?;
-        for (k, v) in vehicles.iter_mut().enumerate() {
-            v.poll(now);
-            match v.take_outcome() {
-                Some(Err(e)) => eprintln!("coflyers-bridge-px4: {e}"),
-                Some(Ok(what)) if !args.quiet => {
-                    eprintln!(
-                        "coflyers-bridge-px4: vehicle {}: {what} done",
-                        v.config().drone
-                    )
-                }
-                _ => {}
-            }
-            states[k] = v.state();
-        }
-        let t = unix_ns();
-        link.send(&states[..vehicles.len()], t)
-            .with_context(|| format!("fleet `{}`: publishing states", entry.name))?;
-        link.heartbeat(t)
-            .with_context(|| format!("fleet `{}`: heartbeat", entry.name))?;
-        deadline += period_ns;
-        let now = monotonic_ns();
-        if now > deadline + period_ns {
-            deadline = now;
-        }
-        coflyers_wire::clock::sleep_until_monotonic_ns(deadline);
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use coflyers_wire::fleet::FleetFile;
 
     fn args(extra: impl FnOnce(&mut Px4BridgeArgs)) -> Px4BridgeArgs {
         let mut a = Px4BridgeArgs {
-            fleet_file: PathBuf::from("px4.toml"),
-            fleet: "p".into(),
             host: None,
             base_port: None,
             sysid_base: None,
             coflyers_grid: false,
             takeoff_height_m: None,
-            rate_hz: None,
-            silence_hold_s: None,
-            silence_land_s: None,
             signing_key_file: None,
-            quiet: true,
         };
         extra(&mut a);
         a
