@@ -39,19 +39,24 @@ pub fn main<D: Device>() -> ExitCode {
 /// an error (named on stderr) or landings not confirmed; a second signal exits with
 /// [`crate::FORCED_EXIT_CODE`].
 pub fn run_process<D: Device>(args: &BridgeArgs<D::Args>) -> ExitCode {
+    ExitCode::from(run_status::<D>(args))
+}
+
+/// [`run_process`]'s exit status as a number (0 clean stop, 1 error).
+pub fn run_status<D: Device>(args: &BridgeArgs<D::Args>) -> u8 {
     init_tracing(args.common.quiet);
     let stop = match StopSignal::install() {
         Ok(s) => s,
         Err(e) => {
             error!("{}: error: installing the signal handlers: {e}", D::PROGRAM);
-            return ExitCode::FAILURE;
+            return 1;
         }
     };
     match run::<D>(args, &stop) {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(_) => 0,
         Err(e) => {
             error!("{}: error: {e:#}", D::PROGRAM);
-            ExitCode::FAILURE
+            1
         }
     }
 }
@@ -96,9 +101,9 @@ pub fn run<D: Device>(args: &BridgeArgs<D::Args>, stop: &StopSignal) -> Result<S
             D::PROGRAM
         );
     }
+    let settings = Settings::resolve(c, entry, D::PROGRAM, D::DEFAULT_RATE_HZ)?;
     let keys: Vec<&str> = COMMON_KEYS.iter().chain(D::OPTION_KEYS).copied().collect();
     OptionReader::new(entry, D::PROGRAM).reject_unknown(&keys)?;
-    let settings = Settings::resolve(c, entry, D::PROGRAM, D::DEFAULT_RATE_HZ)?;
     let base_dir = file.base_dir();
     let ctx = OpenContext {
         entry,

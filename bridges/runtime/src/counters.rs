@@ -64,12 +64,13 @@ impl Counters {
         link: Option<(LinkStats, PeerStatus)>,
     ) -> String {
         let mut s = format!(
-            "t={t_s:.0}s flying {flying} failsafe {failsafe} | ticks {} overruns {} missed {} late max {:.0} µs mean {:.0} µs | cmds {} (after stop {}) states {} | silence holds {} lands {}",
+            "t={t_s:.0}s flying {flying} failsafe {failsafe} | ticks {} overruns {} missed {} late max {:.0} µs mean {:.0} µs ready wakes {} | cmds {} (after stop {}) states {} | silence holds {} lands {}",
             self.ticks,
             self.overruns,
             self.missed,
             self.lateness_max_ns as f64 * 1e-3,
             self.lateness_mean_us(),
+            self.ready_wakes,
             self.commands,
             self.commands_after_stop,
             self.states,

@@ -8,7 +8,7 @@ mod settings;
 mod signals;
 mod watchdog;
 
-pub use cli::{BridgeArgs, init_tracing, main, run, run_process};
+pub use cli::{BridgeArgs, init_tracing, main, run, run_process, run_status};
 pub use counters::{COUNTERS_PERIOD_NS, Counters};
 pub use device::{Device, Now, OpenContext, Sources, Token, synthetic};
 pub use run::{Runtime, StopReport};
