@@ -180,10 +180,13 @@ fn write_fleet(dir: &Path, args: &SoakArgs, tag: &str) -> Result<PathBuf> {
     let text = format!(
         "# Written by `coflyers soak`.\n[commander]\nname = \"{tag}\"\n\n[[fleet]]\nname = \"{tag}\"\n\
          bridge = \"sim\"\nlink = \"iceoryx2\"\ndrones = \"0-{last}\"\n\n[fleet.bridge_options]\n\
-         scenario = {scenario:?}\nset = [\"number={n}\"]\nrate_hz = 100\n",
+         scenario = {scenario:?}\nset = [\"number={n}\"]\nrate_hz = 100\n\
+         # The batteries outlast the soak: a battery landing would end the churn.\n\
+         battery_flight_s = {battery:.0}\n",
         last = args.drones - 1,
         n = args.drones,
         scenario = scenario.display().to_string(),
+        battery = (2.0 * args.duration_s).max(900.0),
     );
     let path = dir.join("fleet.toml");
     fs::write(&path, text)?;
