@@ -106,3 +106,114 @@ impl UpperCommand {
         self.rows().iter().fold(true, |ok, x| ok & x.is_finite())
     }
 }
+
+/// What a host does with one plugin command that passed [`UpperCommand::validate`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandVerdict {
+    /// Fly it: a mode of 1–8 with every row finite.
+    Fly,
+    /// Mode [`ControlMode::NONE`]: the plugin has no command for this agent. The host applies
+    /// its fallback for the agent (the simulator hovers it at its observed position, the
+    /// commander sends the drone's configured fallback); not a fault. The rows are not read.
+    NoCommand,
+}
+
+/// Why a plugin command is invalid: the host treats it as a plugin fault for that agent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandFault {
+    /// A mode outside 0..=8.
+    UnknownMode(u32),
+    /// Row `row` (0-based, the original's order of [`UpperCommand::rows`]) is NaN or ±∞.
+    NonFinite { row: u8 },
+}
+
+impl CommandFault {
+    /// Short description (static, so reporting never allocates).
+    pub const fn message(self) -> &'static str {
+        match self {
+            CommandFault::UnknownMode(_) => "plugin gave an unknown control mode",
+            CommandFault::NonFinite { .. } => "plugin gave a NaN or infinite value",
+        }
+    }
+}
+
+impl core::fmt::Display for CommandFault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            CommandFault::UnknownMode(m) => write!(f, "unknown control mode {m}"),
+            CommandFault::NonFinite { row } => write!(f, "non-finite value in row {row}"),
+        }
+    }
+}
+
+impl UpperCommand {
+    /// The one definition of a valid plugin command, applied by both hosts (simulator and
+    /// commander) to every command of every step:
+    ///
+    /// * mode [`ControlMode::NONE`] → [`CommandVerdict::NoCommand`] (the rows are ignored);
+    /// * a mode outside 0..=8 → [`CommandFault::UnknownMode`];
+    /// * a mode of 1–8 with any of the 12 rows NaN or infinite — used by that mode or not →
+    ///   [`CommandFault::NonFinite`] naming the first such row;
+    /// * otherwise [`CommandVerdict::Fly`].
+    ///
+    /// Unused rows are checked too: a non-finite value anywhere is a plugin bug, and the check
+    /// then stays one branch-free pass over the whole command.
+    pub fn validate(&self) -> Result<CommandVerdict, CommandFault> {
+        if self.mode == ControlMode::NONE {
+            return Ok(CommandVerdict::NoCommand);
+        }
+        if !self.mode.is_known() {
+            return Err(CommandFault::UnknownMode(self.mode.0));
+        }
+        if self.is_finite() {
+            return Ok(CommandVerdict::Fly);
+        }
+        let row = self.rows().iter().position(|x| !x.is_finite()).unwrap_or(0);
+        Err(CommandFault::NonFinite { row: row as u8 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validate_is_the_documented_rule() {
+        let good = UpperCommand {
+            mode: ControlMode::VELOCITY_HORIZONTAL,
+            position_m: [1.0, 2.0, 0.7],
+            velocity_mps: [0.3, -0.2, 0.0],
+            ..UpperCommand::default()
+        };
+        assert_eq!(good.validate(), Ok(CommandVerdict::Fly));
+        for m in 1..=8 {
+            let c = UpperCommand {
+                mode: ControlMode(m),
+                ..good
+            };
+            assert_eq!(c.validate(), Ok(CommandVerdict::Fly), "mode {m}");
+        }
+        for row in 0..12 {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut r = good.rows();
+                r[row] = bad;
+                let c = UpperCommand::from_rows(good.mode, &r);
+                assert_eq!(
+                    c.validate(),
+                    Err(CommandFault::NonFinite { row: row as u8 }),
+                    "row {row} = {bad}"
+                );
+                // NONE reads no row.
+                let none = UpperCommand::from_rows(ControlMode::NONE, &r);
+                assert_eq!(none.validate(), Ok(CommandVerdict::NoCommand));
+            }
+        }
+        for m in [9, 100, u32::MAX] {
+            let c = UpperCommand {
+                mode: ControlMode(m),
+                ..good
+            };
+            assert_eq!(c.validate(), Err(CommandFault::UnknownMode(m)));
+        }
+    }
+}

@@ -19,7 +19,7 @@ pub mod random;
 pub mod text;
 pub mod vtable;
 
-pub use command::{ControlMode, UpperCommand};
+pub use command::{CommandFault, CommandVerdict, ControlMode, UpperCommand};
 pub use env::{ArenaView, EnvironmentView, Face, LidarView, ObstacleView, ShillAgent, TerrainView};
 pub use layout::LAYOUT_HASH;
 pub use observation::AgentObservation;

@@ -15,12 +15,10 @@ use coflyers_abi::{
     Capacity, ControlMode, Input, ParamSpec, PluginVTable, RandomSource, StepError, SwarmAlgorithm,
     UpperCommand,
 };
-use coflyers_commander::commander::{Commander, Environment, FleetLink, NullSink};
+use coflyers_commander::commander::{Commander, FleetLink};
 use coflyers_commander::config::{CommanderConfig, InitialMode};
-use coflyers_commander::control::api::PluginRequest;
 use coflyers_commander::rt::TickTime;
 use coflyers_commander::rt::bench::{BenchOptions, bench as bench_loop};
-use coflyers_commander::slot::PluginFactory;
 use coflyers_wire::clock::{monotonic_ns, unix_ns};
 use coflyers_wire::frame::Key;
 use coflyers_wire::link::{BridgeLink, CommanderLink, LinkTiming};
@@ -139,22 +137,15 @@ fn latency(
     // SAFETY: a static vtable.
     let plugin = unsafe { PluginInstance::create(&ECHO, &[], capacity) }
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let factory: Arc<PluginFactory> = Arc::new(|_: &PluginRequest| Err("no swaps".to_string()));
-    let mut commander = Commander::new(
-        config,
-        vec![FleetLink {
+    let mut commander = Commander::builder(config)
+        .fleet(FleetLink {
             name: "bench".into(),
             drones: drones.to_vec(),
             link: commander_link,
-        }],
-        Environment::empty(),
-        Box::new(plugin),
-        "echo_position".into(),
-        Vec::new(),
-        factory,
-        Box::new(NullSink::new()),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+        })
+        .plugin(Box::new(plugin), "echo_position".into(), Vec::new())
+        .build()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let stop = Arc::new(AtomicBool::new(false));
     let ticker = {
         let stop = stop.clone();

@@ -19,7 +19,6 @@ use coflyers_commander::log::file::LogHeader;
 use coflyers_commander::log::writer::FlightLog;
 use coflyers_commander::rt::RealtimePolicy;
 use coflyers_commander::slot::PluginFactory;
-use coflyers_sim::map::{Map, generate_shills};
 use coflyers_sim::scenario::{Scenario, load_file};
 use coflyers_sim::world::plugin_values;
 use coflyers_wire::fleet::{FleetFile, open_commander_link};
@@ -114,15 +113,10 @@ fn commander_config(args: &FlyArgs) -> Result<CommanderConfig> {
     Ok(config)
 }
 
-/// The map the plugin sees, from the scenario: arena, shills, models.
-pub fn environment(scenario: &Scenario) -> Result<Environment> {
-    let map = Map::from_params(&scenario.map).context("building the scenario's map")?;
-    let shills = generate_shills(&map, &scenario.map.shill);
-    let view = map.env_view(&shills);
-    Environment::new(view.arena)
-        .with_shills(shills)
-        .with_obstacles(map.obstacles.clone(), map.faces.clone())
-        .map_err(|e| anyhow::anyhow!("{e}"))
+/// What the plugin sees besides the drones, built as the simulator builds it: arena, models
+/// (moving ones moved on the loop's clock), terrain, shills and the lidar for `max_agents`.
+pub fn environment(scenario: &Scenario, max_agents: usize) -> Result<Environment> {
+    Environment::from_scenario(scenario, max_agents).context("building the scenario's map")
 }
 
 /// Makes plugin instances for swaps: a built-in name or a library path, with the scenario's
@@ -180,7 +174,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
             link,
         });
     }
-    let env = environment(&scenario)?;
+    let n_fleet: usize = fleets.iter().map(|f| f.drones.len()).sum();
+    let env = environment(&scenario, n_fleet)?;
     let capacity = plugin_capacity(&fleets, &env);
     let n_drones: usize = fleets.iter().map(|f| f.drones.len()).sum();
     if n_drones != scenario.number && !args.quiet {
@@ -236,17 +231,14 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let (producer, events, writer) =
         FlightLog::create(&log_path, &header, 256).map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let commander = Commander::new(
-        config.clone(),
-        fleets,
-        env,
-        plugin,
-        label,
-        values,
-        factory,
-        Box::new(producer),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let commander = Commander::builder(config.clone())
+        .fleets(fleets)
+        .environment(env)
+        .plugin(plugin, label, values)
+        .factory(factory)
+        .sink(Box::new(producer))
+        .build()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let control = commander.control();
     control.set_event_sink(Arc::new(events));
     let socket = match &args.socket {

@@ -60,8 +60,8 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     let label = (!header.scenario_path.is_empty()).then(|| Path::new(&header.scenario_path));
     let scenario = load_str(&header.scenario_text, label, &[])
         .map_err(|e| anyhow::anyhow!("the log's scenario: {e}"))?;
-    let env = environment(&scenario)?;
-    let view = env.view();
+    let env = environment(&scenario, header.drone_ids.len())?;
+    let (view, _) = env.views();
     let mut factory = create;
     let report =
         replay(&args.log, &view, &mut factory, None).map_err(|e| anyhow::anyhow!("{e}"))?;

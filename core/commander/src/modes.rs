@@ -15,7 +15,7 @@
 //! that turns fresh again, or a bridge failsafe that clears, does not resume the algorithm by
 //! itself.
 
-use coflyers_abi::{ControlMode, UpperCommand};
+use coflyers_abi::{CommandVerdict, ControlMode, UpperCommand};
 use coflyers_wire::message::{CommandKind, DroneState};
 
 use crate::config::{FallbackKind, MissionConfig};
@@ -94,61 +94,36 @@ impl Setpoint {
     }
 }
 
-/// Why a plugin's command for a drone cannot be sent.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CommandFault {
-    /// Mode 0: the plugin has no command for this drone (the drone falls back, no revert).
-    NoCommand,
-    /// A mode outside 1..=8.
-    UnknownMode(u32),
-    /// A value the mode uses is NaN or infinite.
-    NonFinite,
-}
-
-impl CommandFault {
-    /// Short description (static, so reporting never allocates).
-    pub const fn message(self) -> &'static str {
-        match self {
-            CommandFault::NoCommand => "plugin gave no command (mode 0)",
-            CommandFault::UnknownMode(_) => "plugin gave an unknown control mode",
-            CommandFault::NonFinite => "plugin gave a NaN or infinite value",
-        }
-    }
-}
+pub use coflyers_abi::CommandFault;
 
 /// Maps a plugin's upper command onto the wire catalogue (modes 2–8 → the same kinds; 5–8 carry
-/// `[x, y, z, yaw]`, `[vx, vy, vz, yaw_rate]`, `[vx, vy, z, yaw_rate]`, `[ax, ay, az, yaw_rate]`).
-pub fn plugin_setpoint(c: &UpperCommand) -> Result<Setpoint, CommandFault> {
+/// `[x, y, z, yaw]`, `[vx, vy, vz, yaw_rate]`, `[vx, vy, z, yaw_rate]`, `[ax, ay, az, yaw_rate]`),
+/// after the one check both hosts apply ([`UpperCommand::validate`]): `Ok(None)` for mode NONE
+/// (no command: the drone falls back, no fault), an error for an unknown mode or a non-finite
+/// value in any row.
+pub fn plugin_setpoint(c: &UpperCommand) -> Result<Option<Setpoint>, CommandFault> {
+    if c.validate()? == CommandVerdict::NoCommand {
+        return Ok(None);
+    }
     let (p, v, a) = (c.position_m, c.velocity_mps, c.acceleration_mps2);
-    let (kind, values, n) = match c.mode {
-        ControlMode::NONE => return Err(CommandFault::NoCommand),
-        ControlMode::ARMING => (CommandKind::ARM, [0.0; 4], 1),
-        ControlMode::TAKEOFF => (CommandKind::TAKEOFF, [p[2], 0.0, 0.0, 0.0], 1),
-        ControlMode::HOVER => (CommandKind::HOVER, [0.0; 4], 1),
-        ControlMode::LAND => (CommandKind::LAND, [p[2].max(0.0), 0.0, 0.0, 0.0], 1),
-        ControlMode::POSITION => (CommandKind::POSITION, [p[0], p[1], p[2], c.yaw_rad], 4),
-        ControlMode::VELOCITY => (
-            CommandKind::VELOCITY,
-            [v[0], v[1], v[2], c.yaw_rate_radps],
-            4,
-        ),
+    let (kind, values) = match c.mode {
+        ControlMode::ARMING => (CommandKind::ARM, [0.0; 4]),
+        ControlMode::TAKEOFF => (CommandKind::TAKEOFF, [p[2], 0.0, 0.0, 0.0]),
+        ControlMode::HOVER => (CommandKind::HOVER, [0.0; 4]),
+        ControlMode::LAND => (CommandKind::LAND, [p[2].max(0.0), 0.0, 0.0, 0.0]),
+        ControlMode::POSITION => (CommandKind::POSITION, [p[0], p[1], p[2], c.yaw_rad]),
+        ControlMode::VELOCITY => (CommandKind::VELOCITY, [v[0], v[1], v[2], c.yaw_rate_radps]),
         ControlMode::VELOCITY_HORIZONTAL => (
             CommandKind::VELOCITY_HORIZONTAL,
             [v[0], v[1], p[2], c.yaw_rate_radps],
-            4,
         ),
         ControlMode::ACCELERATION => (
             CommandKind::ACCELERATION,
             [a[0], a[1], a[2], c.yaw_rate_radps],
-            4,
         ),
         ControlMode(m) => return Err(CommandFault::UnknownMode(m)),
     };
-    if values[..n].iter().all(|x| x.is_finite()) {
-        Ok(Setpoint { kind, values })
-    } else {
-        Err(CommandFault::NonFinite)
-    }
+    Ok(Some(Setpoint { kind, values }))
 }
 
 /// What the modes need from the config.
@@ -320,54 +295,49 @@ impl Mission {
     }
 
     /// Advances the mission at loop time `time_s`, changing the drones' modes; returns the
-    /// command it issued this tick, if any. `state(i)` is the newest state of drone row `i`.
-    pub fn step(
-        &mut self,
-        time_s: f64,
-        modes: &mut [DroneMode],
-        state: &dyn Fn(usize) -> Option<DroneState>,
-    ) -> Option<FlightCommand> {
-        let issue = |cmd: FlightCommand, only: Option<Mode>, modes: &mut [DroneMode]| {
-            for (i, m) in modes.iter_mut().enumerate() {
-                if only.is_none_or(|o| m.mode() == o) {
-                    m.apply(cmd, state(i).as_ref());
+    /// command it issued this tick, if any.
+    pub fn step(&mut self, time_s: f64, drones: &mut dyn MissionDrones) -> Option<FlightCommand> {
+        let n = drones.len();
+        let issue = |cmd: FlightCommand, only: Option<Mode>, drones: &mut dyn MissionDrones| {
+            for i in 0..n {
+                if only.is_none_or(|o| drones.mode(i) == o) {
+                    drones.apply(i, cmd);
                 }
             }
             Some(cmd)
         };
-        let all_posed = (0..modes.len()).all(|i| {
-            state(i).is_some_and(|s| {
+        let all_posed = (0..n).all(|i| {
+            drones.state(i).is_some_and(|s| {
                 s.flags & (DroneState::FLAG_LOST | DroneState::FLAG_POSE_INVALID) == 0
             })
         });
+        let any = |drones: &dyn MissionDrones, m: Mode| (0..n).any(|i| drones.mode(i) == m);
         match self.phase {
             MissionPhase::Start if !all_posed => None,
             MissionPhase::Start if self.config.takeoff => {
                 self.phase = MissionPhase::TakingOff;
-                issue(FlightCommand::Takeoff, Some(Mode::Idle), modes)
+                issue(FlightCommand::Takeoff, Some(Mode::Idle), drones)
             }
             MissionPhase::Start => {
                 self.phase = MissionPhase::Flying { since_s: time_s };
-                issue(FlightCommand::Algorithm, None, modes)
+                issue(FlightCommand::Algorithm, None, drones)
             }
             MissionPhase::TakingOff => {
-                let pending = modes.iter().any(|m| m.mode() == Mode::TakingOff);
-                let ready = modes.iter().any(|m| m.mode() == Mode::Hover);
+                let pending = any(drones, Mode::TakingOff);
+                let ready = any(drones, Mode::Hover);
                 if !pending && ready {
                     self.phase = MissionPhase::Flying { since_s: time_s };
-                    issue(FlightCommand::Algorithm, Some(Mode::Hover), modes)
+                    issue(FlightCommand::Algorithm, Some(Mode::Hover), drones)
                 } else {
                     None
                 }
             }
             MissionPhase::Flying { since_s } if time_s - since_s >= self.config.algorithm_s => {
                 self.phase = MissionPhase::Landing;
-                issue(FlightCommand::Land, None, modes)
+                issue(FlightCommand::Land, None, drones)
             }
             MissionPhase::Landing
-                if modes
-                    .iter()
-                    .all(|m| matches!(m.mode(), Mode::Idle | Mode::Emergency)) =>
+                if (0..n).all(|i| matches!(drones.mode(i), Mode::Idle | Mode::Emergency)) =>
             {
                 self.phase = MissionPhase::Done;
                 None
@@ -375,6 +345,18 @@ impl Mission {
             _ => None,
         }
     }
+}
+
+/// The drones as a mission sees them: row `i`'s mode and newest state, and operator commands.
+pub trait MissionDrones {
+    /// Number of drones.
+    fn len(&self) -> usize;
+    /// Drone `i`'s mode.
+    fn mode(&self, i: usize) -> Mode;
+    /// Drone `i`'s newest state.
+    fn state(&self, i: usize) -> Option<DroneState>;
+    /// Applies an operator command to drone `i`; true if its mode changed.
+    fn apply(&mut self, i: usize, cmd: FlightCommand) -> bool;
 }
 
 #[cfg(test)]
@@ -390,7 +372,7 @@ mod tests {
             yaw_rate_radps: 0.1,
             ..Default::default()
         };
-        let s = plugin_setpoint(&c).unwrap();
+        let s = plugin_setpoint(&c).unwrap().unwrap();
         assert_eq!(s.kind, CommandKind::VELOCITY_HORIZONTAL);
         assert_eq!(s.values, [0.3, -0.2, 0.7, 0.1]);
         let s = plugin_setpoint(&UpperCommand {
@@ -398,6 +380,7 @@ mod tests {
             yaw_rad: 0.5,
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(
             (s.kind, s.values),
@@ -407,6 +390,7 @@ mod tests {
             mode: ControlMode::VELOCITY,
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(s.values, [0.3, -0.2, 9.0, 0.1]);
         let s = plugin_setpoint(&UpperCommand {
@@ -414,6 +398,7 @@ mod tests {
             acceleration_mps2: [1.0, 0.0, -1.0],
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(
             (s.kind, s.values),
@@ -424,6 +409,7 @@ mod tests {
                 mode: ControlMode::TAKEOFF,
                 ..c
             })
+            .unwrap()
             .unwrap(),
             Setpoint {
                 kind: CommandKind::TAKEOFF,
@@ -436,6 +422,7 @@ mod tests {
                 ..c
             })
             .unwrap()
+            .unwrap()
             .kind,
             CommandKind::HOVER
         );
@@ -444,6 +431,7 @@ mod tests {
                 mode: ControlMode::LAND,
                 ..c
             })
+            .unwrap()
             .unwrap()
             .kind,
             CommandKind::LAND
@@ -460,14 +448,21 @@ mod tests {
                 mode: ControlMode::NONE,
                 ..c
             }),
-            Err(CommandFault::NoCommand)
+            Ok(None)
         );
         let mut nan = c;
         nan.velocity_mps[0] = f64::NAN;
-        assert_eq!(plugin_setpoint(&nan), Err(CommandFault::NonFinite));
-        // An unused row may be anything.
+        assert_eq!(
+            plugin_setpoint(&nan),
+            Err(CommandFault::NonFinite { row: 4 })
+        );
+        // A row the mode does not use must be finite too (the one rule of both hosts,
+        // `UpperCommand::validate`): the simulator has always faulted on it.
         let mut unused = c;
         unused.acceleration_mps2[0] = f64::INFINITY;
-        assert!(plugin_setpoint(&unused).is_ok());
+        assert_eq!(
+            plugin_setpoint(&unused),
+            Err(CommandFault::NonFinite { row: 8 })
+        );
     }
 }

@@ -48,7 +48,7 @@ impl Rig {
         let (c, mut bridges) = build_with(
             config,
             &[("virtual", ids.clone())],
-            Environment::new(ArenaView {
+            Environment::arena_only(ArenaView {
                 min_m: [-100.0, -100.0, 0.0],
                 max_m: [100.0, 100.0, 10.0],
                 ..Default::default()

@@ -32,7 +32,7 @@ fn config() -> CommanderConfig {
 }
 
 fn arena() -> Environment {
-    Environment::new(ArenaView {
+    Environment::arena_only(ArenaView {
         min_m: [-30.0, -30.0, 0.0],
         max_m: [30.0, 30.0, 5.0],
         ..Default::default()
@@ -328,7 +328,12 @@ fn bad_setups_are_refused_naming_the_problem() {
             handover: false,
         })
         .unwrap();
-        Commander::new(cfg, links, Environment::empty(), h, name, v, f, null_sink())
+        Commander::builder(cfg)
+            .fleets(links)
+            .plugin(h, name, v)
+            .factory(f)
+            .sink(null_sink())
+            .build()
             .err()
             .map(|e| (e.to_string(), e))
     };

@@ -245,7 +245,7 @@ fn the_mission_takes_off_flies_and_lands() {
     });
     // No takeoff before every drone has a valid pose (drone 2's bridge is not up yet).
     let partly = |i: usize| (i < 2).then(|| st(0.0, false));
-    assert_eq!(mission.step(0.0, &mut modes, &partly), None);
+    assert_eq!(step(&mut mission, 0.0, &mut modes, &partly), None);
     assert_eq!(mission.phase(), MissionPhase::Start);
     let invalid = |i: usize| {
         let mut s = st(0.0, false);
@@ -254,37 +254,37 @@ fn the_mission_takes_off_flies_and_lands() {
         }
         Some(s)
     };
-    assert_eq!(mission.step(0.05, &mut modes, &invalid), None);
+    assert_eq!(step(&mut mission, 0.05, &mut modes, &invalid), None);
     assert!(modes.iter().all(|m| m.mode() == Mode::Idle));
     let ground = |_: usize| Some(st(0.0, false));
     assert_eq!(
-        mission.step(0.0, &mut modes, &ground),
+        step(&mut mission, 0.0, &mut modes, &ground),
         Some(FlightCommand::Takeoff)
     );
     assert!(modes.iter().all(|m| m.mode() == Mode::TakingOff));
-    assert_eq!(mission.step(0.1, &mut modes, &ground), None);
+    assert_eq!(step(&mut mission, 0.1, &mut modes, &ground), None);
     // Two reach height; one is still climbing: wait.
     let up = |_: usize| Some(st(1.0, true));
     modes[0].update(&HOVER_FB, up(0).as_ref(), PoseHealth::Fresh, None);
     modes[1].update(&HOVER_FB, up(1).as_ref(), PoseHealth::Fresh, None);
-    assert_eq!(mission.step(0.5, &mut modes, &up), None);
+    assert_eq!(step(&mut mission, 0.5, &mut modes, &up), None);
     modes[2].update(&HOVER_FB, up(2).as_ref(), PoseHealth::Fresh, None);
     assert_eq!(
-        mission.step(0.6, &mut modes, &up),
+        step(&mut mission, 0.6, &mut modes, &up),
         Some(FlightCommand::Algorithm)
     );
     assert!(modes.iter().all(|m| m.mode() == Mode::Algorithm));
     assert_eq!(mission.phase(), MissionPhase::Flying { since_s: 0.6 });
-    assert_eq!(mission.step(2.5, &mut modes, &up), None);
+    assert_eq!(step(&mut mission, 2.5, &mut modes, &up), None);
     assert_eq!(
-        mission.step(2.6, &mut modes, &up),
+        step(&mut mission, 2.6, &mut modes, &up),
         Some(FlightCommand::Land)
     );
     assert!(modes.iter().all(|m| m.mode() == Mode::Landing));
     for m in &mut modes {
         m.update(&HOVER_FB, Some(&st(0.0, false)), PoseHealth::Fresh, None);
     }
-    assert_eq!(mission.step(3.0, &mut modes, &ground), None);
+    assert_eq!(step(&mut mission, 3.0, &mut modes, &ground), None);
     assert_eq!(mission.phase(), MissionPhase::Done);
 }
 
@@ -297,7 +297,7 @@ fn a_drone_whose_bridge_fails_safe_during_takeoff_does_not_hold_up_the_mission()
     });
     let ground = |_: usize| Some(st(0.0, false));
     assert_eq!(
-        mission.step(0.0, &mut modes, &ground),
+        step(&mut mission, 0.0, &mut modes, &ground),
         Some(FlightCommand::Takeoff)
     );
     // Drone 0 reaches height; drone 1's bridge could not engage it (PX4 refused OFFBOARD).
@@ -308,7 +308,7 @@ fn a_drone_whose_bridge_fails_safe_during_takeoff_does_not_hold_up_the_mission()
     assert_eq!(modes[1].mode(), Mode::Fallback);
     let now = |i: usize| Some(if i == 0 { st(1.0, true) } else { refused });
     assert_eq!(
-        mission.step(0.5, &mut modes, &now),
+        step(&mut mission, 0.5, &mut modes, &now),
         Some(FlightCommand::Algorithm)
     );
     assert_eq!(modes[0].mode(), Mode::Algorithm);
@@ -335,7 +335,7 @@ fn a_mission_flight_through_the_loop_ends_on_the_ground() {
     let (mut c, bridges) = build(
         config,
         &[("virtual", ids.clone())],
-        Environment::new(ArenaView {
+        Environment::arena_only(ArenaView {
             min_m: [-20.0, -20.0, 0.0],
             max_m: [20.0, 20.0, 4.0],
             ..Default::default()
@@ -420,4 +420,35 @@ fn operator_commands_take_effect_at_the_next_tick() {
         assert_eq!(c.mode_of(id), Some(Mode::Emergency));
     }
     assert_eq!(bridges[0].command(0).kind, CommandKind::EMERGENCY);
+}
+
+/// A mission's view of a list of modes and a state per row.
+struct ModeList<'a> {
+    modes: &'a mut [DroneMode],
+    state: &'a dyn Fn(usize) -> Option<DroneState>,
+}
+
+impl MissionDrones for ModeList<'_> {
+    fn len(&self) -> usize {
+        self.modes.len()
+    }
+    fn mode(&self, i: usize) -> Mode {
+        self.modes[i].mode()
+    }
+    fn state(&self, i: usize) -> Option<DroneState> {
+        (self.state)(i)
+    }
+    fn apply(&mut self, i: usize, cmd: FlightCommand) -> bool {
+        let s = (self.state)(i);
+        self.modes[i].apply(cmd, s.as_ref())
+    }
+}
+
+fn step(
+    mission: &mut Mission,
+    time_s: f64,
+    modes: &mut [DroneMode],
+    state: &dyn Fn(usize) -> Option<DroneState>,
+) -> Option<FlightCommand> {
+    mission.step(time_s, &mut ModeList { modes, state })
 }

@@ -44,7 +44,7 @@ fn ticks_do_not_allocate_through_swaps_params_faults_and_operator_commands() {
     config.realtime.policy = RealtimePolicy::Off;
     let a: Vec<u32> = (0..8).collect();
     let b: Vec<u32> = (8..16).collect();
-    let env = Environment::new(ArenaView {
+    let env = Environment::arena_only(ArenaView {
         min_m: [-50.0, -50.0, 0.0],
         max_m: [80.0, 50.0, 5.0],
         ..Default::default()

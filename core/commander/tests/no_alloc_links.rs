@@ -112,7 +112,7 @@ fn ticks_over_iceoryx2_and_udp_do_not_allocate() {
             link: Box::new(udp_c),
         },
     ];
-    let env = Environment::new(ArenaView {
+    let env = Environment::arena_only(ArenaView {
         min_m: [-50.0, -50.0, 0.0],
         max_m: [80.0, 50.0, 5.0],
         ..Default::default()
@@ -126,17 +126,14 @@ fn ticks_over_iceoryx2_and_udp_do_not_allocate() {
     })
     .unwrap();
     let (producer, mut consumer) = log_ring(64);
-    let mut commander = Commander::new(
-        config,
-        fleets,
-        env,
-        plugin,
-        name,
-        values,
-        factory,
-        Box::new(producer),
-    )
-    .unwrap();
+    let mut commander = Commander::builder(config)
+        .fleets(fleets)
+        .environment(env)
+        .plugin(plugin, name, values)
+        .factory(factory)
+        .sink(Box::new(producer))
+        .build()
+        .unwrap();
     let control = commander.control();
     let drain = {
         let stop = stop.clone();

@@ -141,7 +141,7 @@ fn the_commanders_log_replays_bit_for_bit() {
     let (c, mut bridges) = build(
         config,
         &[("virtual", ids.clone())],
-        Environment::new(arena()),
+        Environment::arena_only(arena()),
         "vasarhelyi",
         &[],
         Box::new(producer),
@@ -224,8 +224,8 @@ fn the_commanders_log_replays_bit_for_bit() {
     assert!(left_out > 0, "drone 2 was never left out");
     assert!(draws > 0, "the plugin never drew from its random stream");
 
-    let env = Environment::new(arena());
-    let view: EnvironmentView = env.view();
+    let env = Environment::arena_only(arena());
+    let view: EnvironmentView = env.views().0;
     let mut factory = replay_factory;
     let report = replay(&path, &view, &mut factory, None).unwrap();
     assert_eq!(report.ticks, ticks);

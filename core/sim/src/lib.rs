@@ -17,4 +17,5 @@ pub mod rng;
 pub mod scenario;
 pub mod sensor;
 mod simd;
+pub mod surroundings;
 pub mod world;

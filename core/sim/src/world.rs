@@ -4,11 +4,12 @@
 
 use coflyers_abi::host::{HostError, PluginHandle};
 use coflyers_abi::{
-    AgentObservation, Capacity, ControlMode, ParamSpec, RandomSource, ShillAgent, UpperCommand,
+    AgentObservation, Capacity, CommandFault, CommandVerdict, ControlMode, ParamSpec, RandomSource,
+    ShillAgent, UpperCommand,
 };
 
 use crate::evaluation::metric::{MAX_WIDTH, Metric};
-use crate::map::{Map, MapError, generate_shills};
+use crate::map::{Map, MapError};
 use crate::motion::MotionSwarm;
 use crate::motion::params::MotionModelKind;
 use crate::noise::add_velocity_noise;
@@ -17,6 +18,7 @@ use crate::rng::SimRng;
 use crate::scenario::{ConfigError, Scenario};
 use crate::sensor::Lidar;
 use crate::simd::Simd;
+use crate::surroundings::Surroundings;
 
 /// Why a world could not be built or stepped.
 #[derive(Debug, thiserror::Error)]
@@ -106,10 +108,9 @@ pub struct World {
     plugin_name: String,
     plugin: Box<dyn PluginHandle>,
     motion: MotionSwarm,
-    map: Map,
-    shills: Vec<ShillAgent>,
-    /// The lidar, when `sensor.activate`; scanned at every upper tick before the plugin.
-    lidar: Option<Lidar>,
+    /// Map, shills and lidar (scanned at every upper tick before the plugin), built as the
+    /// commander builds them.
+    env: Surroundings,
     eval: Metric,
     rng: SimRng,
     dt_s: f64,
@@ -157,19 +158,13 @@ impl World {
         let (upper_s, bottom_s, rate_upper, rate_bottom) = s.effective_sample_times();
         let (rate_upper, rate_bottom) = (rate_upper as u64, rate_bottom as u64);
         let dt_s = s.sample_time_motion;
-        let map = Map::from_params(&s.map)?;
-        let shills = if s.map.shill.activate {
-            generate_shills(&map, &s.map.shill)
-        } else {
-            Vec::new()
-        };
-        let lidar = s.sensor.activate.then(|| Lidar::new(&s.sensor, n, &map));
+        let env = Surroundings::from_scenario(&s, n)?;
         let values = plugin_values(&s, plugin_name, specs)?;
         let plugin = make_plugin(
             &values,
             Capacity {
                 max_agents: n,
-                max_shills: shills.len(),
+                max_shills: env.shills().len(),
             },
         )
         .map_err(|message| WorldError::PluginCreate {
@@ -202,9 +197,7 @@ impl World {
             plugin_name: plugin_name.to_string(),
             plugin,
             motion,
-            map,
-            shills,
-            lidar,
+            env,
             rng,
             dt_s,
             upper_s,
@@ -254,11 +247,8 @@ impl World {
     /// evaluation on the truth (draw order of the original: the plugin's draws, then the
     /// metric's: 2·N nudges for evaluation_0; the lidar draws nothing).
     fn upper_tick(&mut self, time_s: f64) -> Result<(), WorldError> {
-        let env = self.map.env_view(&self.shills);
-        let lidar = self.lidar.as_mut().map(|l| {
-            l.scan(&self.truth, &self.map);
-            l.view()
-        });
+        self.env.scan(&self.truth);
+        let (env, lidar) = self.env.views();
         let random = RandomSource::lend(&mut self.rng);
         let observed = if self.scenario.noise.velocity_noise != 0.0 {
             &self.noisy
@@ -299,34 +289,40 @@ impl World {
         let mut row = [0.0; MAX_WIDTH];
         let row = &mut row[..self.eval.width()];
         self.eval
-            .evaluate(&self.truth, &self.map, &self.nudges, row);
+            .evaluate(&self.truth, self.env.map(), &self.nudges, row);
         self.metrics.times_s.push(time_s);
         self.metrics.values.extend_from_slice(row);
         fault.map_or(Ok(()), Err)
     }
 
-    /// Replaces non-finite or unknown-mode commands by hover and reports the first one.
+    /// Applies [`UpperCommand::validate`], the rule both hosts share: a command with mode NONE
+    /// (no command) is replaced by hover at the observed position, as is an invalid one (unknown
+    /// mode, a non-finite row), and the first invalid one is reported.
     fn check_commands(&mut self, time_s: f64) -> Option<WorldError> {
+        // The branch-free pass agrees with `validate` on "every command is `Fly`".
         if crate::commands::all_valid(self.simd, &self.commands) {
             return None;
         }
         let mut first = None;
         for (c, a) in self.commands.iter_mut().zip(&self.truth) {
-            let what = if !c.mode.is_known() {
-                Some(format!("unknown control mode {}", c.mode.0))
-            } else if !c.is_finite() {
-                Some(format!("non-finite command {:?}", c.rows()))
-            } else {
-                None
-            };
-            if let Some(what) = what {
-                *c = hover(a);
-                first.get_or_insert(WorldError::PluginOutput {
-                    plugin: self.plugin_name.clone(),
-                    time_s,
-                    drone: a.id,
-                    what,
-                });
+            match c.validate() {
+                Ok(CommandVerdict::Fly) => {}
+                Ok(CommandVerdict::NoCommand) => *c = hover(a),
+                Err(fault) => {
+                    let what = match fault {
+                        CommandFault::UnknownMode(m) => format!("unknown control mode {m}"),
+                        CommandFault::NonFinite { .. } => {
+                            format!("non-finite command {:?}", c.rows())
+                        }
+                    };
+                    *c = hover(a);
+                    first.get_or_insert(WorldError::PluginOutput {
+                        plugin: self.plugin_name.clone(),
+                        time_s,
+                        drone: a.id,
+                        what,
+                    });
+                }
             }
         }
         first
@@ -359,10 +355,10 @@ impl World {
         }
         // The dynamics and the periodic wrap in one pass (the dynamic obstacles move
         // independently of the agents, so their update may follow).
-        let arena = self.map.arena;
+        let arena = self.env.map().arena;
         self.motion
             .step_wrapped(self.dt_s, arena.min_m, arena.max_m, arena.periodic_axes);
-        self.map.update_dynamic(t, self.dt_s);
+        self.env.advance(t, self.dt_s);
         if save {
             // The pre-update observation, labelled with the time of the state it holds.
             self.trajectory
@@ -443,17 +439,17 @@ impl World {
 
     /// The map (faces, obstacles, terrain) as it is now.
     pub fn map(&self) -> &Map {
-        &self.map
+        self.env.map()
     }
 
     /// The lidar and its last scan (taken at the last upper tick), when `sensor.activate`.
     pub fn lidar(&self) -> Option<&Lidar> {
-        self.lidar.as_ref()
+        self.env.lidar()
     }
 
     /// The shill agents given to the plugin.
     pub fn shills(&self) -> &[ShillAgent] {
-        &self.shills
+        self.env.shills()
     }
 
     /// Uniform draws taken from the scenario stream so far.
@@ -498,7 +494,8 @@ impl World {
     pub fn scene(&self) -> Scene {
         let smooth = self.smooth_faces();
         let faces = self
-            .map
+            .env
+            .map()
             .obstacles
             .iter()
             .enumerate()
@@ -507,11 +504,11 @@ impl World {
                 Some(Some(f)) => f.clone(),
                 _ => {
                     let start = o.first_face as usize;
-                    self.map.faces[start..start + o.face_count as usize].to_vec()
+                    self.env.map().faces[start..start + o.face_count as usize].to_vec()
                 }
             })
             .collect();
-        let terrain = self.map.terrain().map(|t| {
+        let terrain = self.env.map().terrain().map(|t| {
             SceneTerrain::downsampled(
                 t.rows(),
                 t.cols(),
@@ -522,7 +519,7 @@ impl World {
             )
         });
         Scene {
-            arena: self.map.arena,
+            arena: self.env.map().arena,
             faces,
             terrain,
         }
@@ -549,7 +546,7 @@ impl World {
             }
         }
         let smooth = Map::from_params(&params).ok()?;
-        let mut out = Vec::with_capacity(self.map.obstacles.len());
+        let mut out = Vec::with_capacity(self.env.map().obstacles.len());
         for (m, swap) in p.model.iter().zip(&swaps) {
             for inst in m.instances().ok()? {
                 let j = out.len();

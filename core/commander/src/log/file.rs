@@ -18,7 +18,7 @@
 //!   crc            u32      CRC-32 (IEEE) of kind, len (as written) and payload
 //!   payload        len bytes
 //! tick payload:
-//!   the first TICK_FIXED_BYTES bytes of the `#[repr(C)]` TickRecord (tick … plugin_ran), then
+//!   the first TICK_FIXED_BYTES bytes of the `#[repr(C)]` TickRecord (tick … lidar_digest), then
 //!   n_drones rows of DroneTick, each its raw `#[repr(C)]` bytes (all fields are u32 / u64 /
 //!   i64 / f32 / f64 with no padding: checked at compile time below).
 //! event payload:
@@ -38,7 +38,7 @@ use super::record::{DroneTick, TickRecord};
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"CFLYLOG\0";
 /// Format version written and accepted.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Preamble length in bytes.
 pub const PREAMBLE_BYTES: usize = 24;
 /// Frame header length: kind, len, crc.
@@ -71,7 +71,7 @@ const _: () = {
                 + size_of::<DroneCommand>()
                 + 4 * 4
     );
-    assert!(TICK_FIXED_BYTES == 6 * 8 + 2 * 4 + 8 + 2 * 4);
+    assert!(TICK_FIXED_BYTES == 6 * 8 + 2 * 4 + 8 + 2 * 4 + 3 * 8);
     assert!(size_of::<TickRecord>() == TICK_FIXED_BYTES + MAX_DRONES * ROW_BYTES);
     assert!(MAX_PAYLOAD_BYTES <= u32::MAX as usize);
 };

@@ -51,6 +51,13 @@ pub struct TickRecord {
     pub n_drones: u32,
     /// 1 if the plugin ran this tick.
     pub plugin_ran: u32,
+    /// Digest of the obstacles the plugin was handed (`coflyers_sim::surroundings::ViewDigest`;
+    /// 0 if it did not run).
+    pub obstacles_digest: u64,
+    /// Digest of the shill agents it was handed.
+    pub shills_digest: u64,
+    /// Digest of the lidar scan it was handed (0 without a lidar).
+    pub lidar_digest: u64,
     pub drones: [DroneTick; MAX_DRONES],
 }
 

@@ -478,7 +478,14 @@ pub fn build_with(
         handover: false,
     };
     let (handle, v, name) = f(&req).expect("initial plugin");
-    let c = Commander::new(config, links, env, handle, name, v, f, sink).expect("commander");
+    let c = Commander::builder(config)
+        .fleets(links)
+        .environment(env)
+        .plugin(handle, name, v)
+        .factory(f)
+        .sink(sink)
+        .build()
+        .expect("commander");
     (c, bridges)
 }
 
