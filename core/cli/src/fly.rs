@@ -10,13 +10,17 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use coflyers_abi::Capacity;
-use coflyers_commander::commander::{Commander, Environment, FleetLink, plugin_capacity};
+use coflyers_commander::commander::{
+    Commander, Environment, EventSink, FleetLink, plugin_capacity,
+};
 use coflyers_commander::config::{CommanderConfig, InitialMode, MissionConfig};
 use coflyers_commander::control::api::PluginRequest;
 use coflyers_commander::control::default_socket_path;
 use coflyers_commander::control::server::ControlServer;
 use coflyers_commander::log::file::LogHeader;
 use coflyers_commander::log::writer::FlightLog;
+use coflyers_commander::mission::file::DEFAULT_TIMEOUT_S;
+use coflyers_commander::mission::{Mission, MissionRunner};
 use coflyers_commander::rt::RealtimePolicy;
 use coflyers_commander::slot::PluginFactory;
 use coflyers_sim::scenario::{Scenario, load_file};
@@ -55,9 +59,14 @@ pub struct FlyArgs {
     /// The drones are already airborne: the algorithm flies them from the first pose.
     #[arg(long)]
     pub airborne: bool,
-    /// Unattended flight: take off, fly the algorithm for this long (s), land.
-    #[arg(long, value_name = "S")]
+    /// Unattended flight: take off, fly the algorithm for this long (s), land, then exit (0 once
+    /// every drone has landed, 1 naming the drones that did not).
+    #[arg(long, value_name = "S", conflicts_with = "mission")]
     pub mission_s: Option<f64>,
+    /// Unattended flight from a mission file (TOML steps: takeoff, wait, fly, swap, set_params,
+    /// hover, land), then exit as for `--mission-s`.
+    #[arg(long, value_name = "FILE")]
+    pub mission: Option<PathBuf>,
     /// Stop the loop after this long, s.
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
@@ -158,6 +167,15 @@ fn default_log_path() -> PathBuf {
 pub fn run(args: FlyArgs) -> Result<()> {
     interrupt::install();
     let config = commander_config(&args)?;
+    let mission = match (&args.mission, &config.mission) {
+        (Some(path), _) => Some(Mission::load(path).map_err(|e| anyhow::anyhow!("{e}"))?),
+        (None, Some(m)) => Some(Mission::builtin(
+            m.algorithm_s,
+            !m.takeoff,
+            DEFAULT_TIMEOUT_S,
+        )),
+        (None, None) => None,
+    };
     let fleet = FleetFile::load(&args.fleet).map_err(|e| anyhow::anyhow!("{e}"))?;
     let overrides = sim::overrides(&args.set, None)?;
     let scenario = load_file(&args.scenario, &overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -240,7 +258,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
         .build()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let control = commander.control();
-    control.set_event_sink(Arc::new(events));
+    let events: Arc<dyn EventSink> = Arc::new(events);
+    control.set_event_sink(events.clone());
     let socket = match &args.socket {
         Some(p) => p.clone(),
         None => default_socket_path(fleet.commander.name.as_deref().unwrap_or("coflyers")),
@@ -271,9 +290,19 @@ pub fn run(args: FlyArgs) -> Result<()> {
             }
         })
     };
+    let runner = mission.map(|m| {
+        let (control, stop) = (control.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let report = MissionRunner::new(&control, Some(events.as_ref()), &stop).run(&m);
+            // The mission is over: end the loop (the drones are down, or named below).
+            let _ = control.shutdown();
+            report
+        })
+    });
     let report = commander.run(stop.clone());
     stop.store(true, Ordering::Release);
     let _ = watcher.join();
+    let mission_report = runner.and_then(|r| r.join().ok());
     server.shutdown();
     let summary = writer.finish().map_err(|e| anyhow::anyhow!("{e}"))?;
     let report = report.map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -296,6 +325,14 @@ pub fn run(args: FlyArgs) -> Result<()> {
         );
     }
     println!("{}", serde_json::to_string(&report)?);
+    if let Some(m) = mission_report {
+        if !m.success() {
+            bail!("{}", m.summary());
+        }
+        if !args.quiet {
+            eprintln!("commander: {}", m.summary());
+        }
+    }
     Ok(())
 }
 

@@ -367,7 +367,8 @@ fn a_mission_takes_off_flies_and_lands_over_udp() {
             .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
     });
     assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
-    let report = f.shutdown();
+    // Unattended: the commander ends by itself, exit 0, once every drone has landed.
+    let report = f.finish(Duration::from_secs(60));
     assert_eq!(report["faults"], 0, "{report}");
     // In the log: everyone was airborne under the algorithm, then on the ground.
     let (_, mut reader) = FlightLogReader::open(&f.log).unwrap();

@@ -22,9 +22,7 @@ use coflyers_wire::message::{DroneCommand, DroneState};
 
 use crate::config::CommanderConfig;
 use crate::log::record::TickRecord;
-use crate::modes::{
-    DroneMode, Mission, MissionDrones, Mode, ModeSettings, Setpoint, plugin_setpoint,
-};
+use crate::modes::{DroneMode, Mode, ModeSettings, Setpoint, plugin_setpoint};
 use crate::poses::{PoseHealth, PoseTable};
 use crate::random::PluginRandom;
 use crate::rt::{PeriodicTimer, TickTime};
@@ -135,7 +133,6 @@ pub struct Commander {
     plugin_io: PluginBuffers,
     safety_io: SafetyBuffers,
     safety: SafetyFilter,
-    mission: Option<Mission>,
     sink: Box<dyn TickSink>,
     tick: u64,
     /// Monotonic time of the last tick, ns.
@@ -143,31 +140,6 @@ pub struct Commander {
     fault_active: bool,
     stats: LoopStats,
     control: Arc<CommanderControl>,
-}
-
-/// The rows and poses as a mission sees them.
-struct RowsForMission<'a> {
-    rows: &'a mut [DroneRow],
-    poses: &'a PoseTable,
-}
-
-impl MissionDrones for RowsForMission<'_> {
-    fn len(&self) -> usize {
-        self.rows.len()
-    }
-
-    fn mode(&self, i: usize) -> Mode {
-        self.rows[i].mode.mode()
-    }
-
-    fn state(&self, i: usize) -> Option<DroneState> {
-        self.poses.state(self.rows[i].id).copied()
-    }
-
-    fn apply(&mut self, i: usize, cmd: crate::control::api::FlightCommand) -> bool {
-        let state = self.poses.state(self.rows[i].id);
-        self.rows[i].mode.apply(cmd, state)
-    }
 }
 
 impl Commander {
@@ -249,7 +221,7 @@ impl Commander {
             self.env.advance(time_s, self.period_s);
         }
         events |= self.poll_links(now);
-        events |= self.service_control(tick, time_s);
+        events |= self.service_control(tick);
         events |= self.gather_plugin_input(now);
         let (run, plugin_events) = self.run_plugin(tick, time_s);
         events |= plugin_events;
@@ -319,24 +291,20 @@ impl Commander {
         events
     }
 
-    /// Control requests (swap, parameters, flight commands), then the mission.
-    fn service_control(&mut self, tick: u64, time_s: f64) -> u32 {
+    /// Control requests (swap, parameters, flight commands). A drone that starts a takeoff
+    /// keeps the takeoff height set at that moment.
+    fn service_control(&mut self, tick: u64) -> u32 {
+        self.settings.takeoff_height_m = self.control.takeoff_height_m();
         let rows = &mut self.rows;
         let poses = &self.poses;
-        let mut events = self.slot.service(tick, &mut |cmd, mask| {
+        let height_m = self.settings.takeoff_height_m;
+        self.slot.service(tick, &mut |cmd, mask| {
             for row in rows.iter_mut() {
-                if mask.contains(row.id) {
-                    row.mode.apply(cmd, poses.state(row.id));
+                if mask.contains(row.id) && row.mode.apply(cmd, poses.state(row.id)) {
+                    row.mode.latch_takeoff_height(height_m);
                 }
             }
-        });
-        if let Some(m) = &mut self.mission {
-            let mut drones = RowsForMission { rows, poses };
-            if m.step(time_s, &mut drones).is_some() {
-                events |= TickRecord::EVENT_CONTROL;
-            }
-        }
-        events
+        })
     }
 
     /// Pose health of every drone, and the plugin input in drone-id order (drones with a fresh

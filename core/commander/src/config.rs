@@ -119,7 +119,8 @@ pub struct CommanderConfig {
     pub fallback: FallbackKind,
     /// Height of a takeoff, m.
     pub takeoff_height_m: f64,
-    /// Optional unattended flight.
+    /// Optional unattended flight: `coflyers fly` runs it as the built-in mission
+    /// ([`crate::mission::Mission::builtin`]) and exits when it has landed.
     pub mission: Option<MissionConfig>,
     pub safety: SafetyConfig,
     pub realtime: RealtimeConfig,

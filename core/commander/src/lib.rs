@@ -12,6 +12,7 @@ pub mod commander;
 pub mod config;
 pub mod control;
 pub mod log;
+pub mod mission;
 pub mod modes;
 pub mod poses;
 pub mod random;

@@ -1,5 +1,6 @@
 //! Per-drone flight modes: what the commander sends a drone when it is not (or no longer) the
-//! algorithm's, how operator commands change the mode, and the optional unattended mission.
+//! algorithm's, and how operator commands change the mode (a mission, [`crate::mission`], issues
+//! the same commands).
 //!
 //! | mode | sends | leaves when |
 //! |---|---|---|
@@ -18,7 +19,7 @@
 use coflyers_abi::{CommandVerdict, ControlMode, UpperCommand};
 use coflyers_wire::message::{CommandKind, DroneState};
 
-use crate::config::{FallbackKind, MissionConfig};
+use crate::config::FallbackKind;
 use crate::control::api::FlightCommand;
 use crate::poses::PoseHealth;
 
@@ -138,6 +139,8 @@ pub struct ModeSettings {
 pub struct DroneMode {
     mode: Mode,
     hover_m: [f64; 3],
+    /// Height of the takeoff in progress, m (0: the settings' height).
+    takeoff_m: f64,
 }
 
 fn flying(s: Option<&DroneState>) -> bool {
@@ -156,12 +159,29 @@ impl DroneMode {
         Self {
             mode,
             hover_m: [0.0; 3],
+            takeoff_m: 0.0,
         }
     }
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// After a command put the drone in TakingOff: climb to `height_m` (not the settings').
+    pub fn latch_takeoff_height(&mut self, height_m: f64) {
+        if self.mode == Mode::TakingOff {
+            self.takeoff_m = height_m;
+        }
+    }
+
+    /// The height this drone takes off to, m.
+    pub fn takeoff_height_m(&self, settings: &ModeSettings) -> f64 {
+        if self.takeoff_m > 0.0 {
+            self.takeoff_m
+        } else {
+            settings.takeoff_height_m
+        }
     }
 
     /// Where the drone was when it last started to hover (Hover or Fallback), m.
@@ -224,12 +244,9 @@ impl DroneMode {
         }
         let z = state.map(|s| s.position_m[2]);
         let landed = z.is_some_and(|z| z < LANDED_HEIGHT_M) && !flying(state);
+        let takeoff_m = self.takeoff_height_m(settings);
         match self.mode {
-            Mode::TakingOff
-                if z.is_some_and(|z| {
-                    (z - settings.takeoff_height_m).abs() < TAKEOFF_TOLERANCE_M
-                }) =>
-            {
+            Mode::TakingOff if z.is_some_and(|z| (z - takeoff_m).abs() < TAKEOFF_TOLERANCE_M) => {
                 self.enter(Mode::Hover, state)
             }
             Mode::Landing if landed => self.enter(Mode::Idle, state),
@@ -242,7 +259,7 @@ impl DroneMode {
             Mode::Idle => Setpoint::of(CommandKind::NONE),
             Mode::TakingOff => Setpoint {
                 kind: CommandKind::TAKEOFF,
-                values: [settings.takeoff_height_m, 0.0, 0.0, 0.0],
+                values: [takeoff_m, 0.0, 0.0, 0.0],
             },
             Mode::Hover => Setpoint::of(CommandKind::HOVER),
             Mode::Algorithm => plugin.copied().unwrap_or(Setpoint::of(CommandKind::NONE)),
@@ -254,109 +271,6 @@ impl DroneMode {
             },
         }
     }
-}
-
-/// Where an unattended mission is.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum MissionPhase {
-    /// Nothing issued yet: waiting for a valid pose of every drone (bridges and their
-    /// devices may come up after the commander).
-    Start,
-    /// Takeoff issued; waiting for every drone to reach height.
-    TakingOff,
-    /// The algorithm has flown since `since_s` (loop time).
-    Flying { since_s: f64 },
-    /// Land issued; waiting for every drone to be down.
-    Landing,
-    /// Everyone is down.
-    Done,
-}
-
-/// Take off → algorithm once every drone that took off is at height → land after
-/// `algorithm_s`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mission {
-    config: MissionConfig,
-    phase: MissionPhase,
-}
-
-impl Mission {
-    /// A mission at its start.
-    pub fn new(config: MissionConfig) -> Self {
-        Self {
-            config,
-            phase: MissionPhase::Start,
-        }
-    }
-
-    /// Current phase.
-    pub fn phase(&self) -> MissionPhase {
-        self.phase
-    }
-
-    /// Advances the mission at loop time `time_s`, changing the drones' modes; returns the
-    /// command it issued this tick, if any.
-    pub fn step(&mut self, time_s: f64, drones: &mut dyn MissionDrones) -> Option<FlightCommand> {
-        let n = drones.len();
-        let issue = |cmd: FlightCommand, only: Option<Mode>, drones: &mut dyn MissionDrones| {
-            for i in 0..n {
-                if only.is_none_or(|o| drones.mode(i) == o) {
-                    drones.apply(i, cmd);
-                }
-            }
-            Some(cmd)
-        };
-        let all_posed = (0..n).all(|i| {
-            drones.state(i).is_some_and(|s| {
-                s.flags & (DroneState::FLAG_LOST | DroneState::FLAG_POSE_INVALID) == 0
-            })
-        });
-        let any = |drones: &dyn MissionDrones, m: Mode| (0..n).any(|i| drones.mode(i) == m);
-        match self.phase {
-            MissionPhase::Start if !all_posed => None,
-            MissionPhase::Start if self.config.takeoff => {
-                self.phase = MissionPhase::TakingOff;
-                issue(FlightCommand::Takeoff, Some(Mode::Idle), drones)
-            }
-            MissionPhase::Start => {
-                self.phase = MissionPhase::Flying { since_s: time_s };
-                issue(FlightCommand::Algorithm, None, drones)
-            }
-            MissionPhase::TakingOff => {
-                let pending = any(drones, Mode::TakingOff);
-                let ready = any(drones, Mode::Hover);
-                if !pending && ready {
-                    self.phase = MissionPhase::Flying { since_s: time_s };
-                    issue(FlightCommand::Algorithm, Some(Mode::Hover), drones)
-                } else {
-                    None
-                }
-            }
-            MissionPhase::Flying { since_s } if time_s - since_s >= self.config.algorithm_s => {
-                self.phase = MissionPhase::Landing;
-                issue(FlightCommand::Land, None, drones)
-            }
-            MissionPhase::Landing
-                if (0..n).all(|i| matches!(drones.mode(i), Mode::Idle | Mode::Emergency)) =>
-            {
-                self.phase = MissionPhase::Done;
-                None
-            }
-            _ => None,
-        }
-    }
-}
-
-/// The drones as a mission sees them: row `i`'s mode and newest state, and operator commands.
-pub trait MissionDrones {
-    /// Number of drones.
-    fn len(&self) -> usize;
-    /// Drone `i`'s mode.
-    fn mode(&self, i: usize) -> Mode;
-    /// Drone `i`'s newest state.
-    fn state(&self, i: usize) -> Option<DroneState>;
-    /// Applies an operator command to drone `i`; true if its mode changed.
-    fn apply(&mut self, i: usize, cmd: FlightCommand) -> bool;
 }
 
 #[cfg(test)]

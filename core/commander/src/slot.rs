@@ -733,6 +733,11 @@ impl SwapHandle {
         })
     }
 
+    /// How long a control call waits for the loop.
+    pub fn timeout(&self) -> Duration {
+        self.timeout
+    }
+
     /// The running plugin as far as the control side knows (after the last pump).
     pub fn current(&self) -> PluginInfo {
         self.pump();

@@ -32,6 +32,7 @@ impl Recorder {
 
 fn status() -> Status {
     Status {
+        protocol_version: coflyers_commander::control::PROTOCOL_VERSION,
         rate_hz: 500.0,
         ticks: 1234,
         overruns: 2,

@@ -6,7 +6,7 @@ mod support;
 
 use coflyers_abi::ArenaView;
 use coflyers_commander::commander::Environment;
-use coflyers_commander::config::{CommanderConfig, FallbackKind, MissionConfig};
+use coflyers_commander::config::{CommanderConfig, FallbackKind};
 use coflyers_commander::control::api::{ControlApi, Drones, FlightCommand};
 use coflyers_commander::modes::*;
 use coflyers_commander::poses::PoseHealth;
@@ -237,97 +237,10 @@ fn hover_and_fallback_accept_the_operator() {
 }
 
 #[test]
-fn the_mission_takes_off_flies_and_lands() {
-    let mut modes = vec![DroneMode::new(Mode::Idle); 3];
-    let mut mission = Mission::new(MissionConfig {
-        takeoff: true,
-        algorithm_s: 2.0,
-    });
-    // No takeoff before every drone has a valid pose (drone 2's bridge is not up yet).
-    let partly = |i: usize| (i < 2).then(|| st(0.0, false));
-    assert_eq!(step(&mut mission, 0.0, &mut modes, &partly), None);
-    assert_eq!(mission.phase(), MissionPhase::Start);
-    let invalid = |i: usize| {
-        let mut s = st(0.0, false);
-        if i == 2 {
-            s.flags |= coflyers_wire::message::DroneState::FLAG_POSE_INVALID;
-        }
-        Some(s)
-    };
-    assert_eq!(step(&mut mission, 0.05, &mut modes, &invalid), None);
-    assert!(modes.iter().all(|m| m.mode() == Mode::Idle));
-    let ground = |_: usize| Some(st(0.0, false));
-    assert_eq!(
-        step(&mut mission, 0.0, &mut modes, &ground),
-        Some(FlightCommand::Takeoff)
-    );
-    assert!(modes.iter().all(|m| m.mode() == Mode::TakingOff));
-    assert_eq!(step(&mut mission, 0.1, &mut modes, &ground), None);
-    // Two reach height; one is still climbing: wait.
-    let up = |_: usize| Some(st(1.0, true));
-    modes[0].update(&HOVER_FB, up(0).as_ref(), PoseHealth::Fresh, None);
-    modes[1].update(&HOVER_FB, up(1).as_ref(), PoseHealth::Fresh, None);
-    assert_eq!(step(&mut mission, 0.5, &mut modes, &up), None);
-    modes[2].update(&HOVER_FB, up(2).as_ref(), PoseHealth::Fresh, None);
-    assert_eq!(
-        step(&mut mission, 0.6, &mut modes, &up),
-        Some(FlightCommand::Algorithm)
-    );
-    assert!(modes.iter().all(|m| m.mode() == Mode::Algorithm));
-    assert_eq!(mission.phase(), MissionPhase::Flying { since_s: 0.6 });
-    assert_eq!(step(&mut mission, 2.5, &mut modes, &up), None);
-    assert_eq!(
-        step(&mut mission, 2.6, &mut modes, &up),
-        Some(FlightCommand::Land)
-    );
-    assert!(modes.iter().all(|m| m.mode() == Mode::Landing));
-    for m in &mut modes {
-        m.update(&HOVER_FB, Some(&st(0.0, false)), PoseHealth::Fresh, None);
-    }
-    assert_eq!(step(&mut mission, 3.0, &mut modes, &ground), None);
-    assert_eq!(mission.phase(), MissionPhase::Done);
-}
-
-#[test]
-fn a_drone_whose_bridge_fails_safe_during_takeoff_does_not_hold_up_the_mission() {
-    let mut modes = vec![DroneMode::new(Mode::Idle); 2];
-    let mut mission = Mission::new(MissionConfig {
-        takeoff: true,
-        algorithm_s: 1.0,
-    });
-    let ground = |_: usize| Some(st(0.0, false));
-    assert_eq!(
-        step(&mut mission, 0.0, &mut modes, &ground),
-        Some(FlightCommand::Takeoff)
-    );
-    // Drone 0 reaches height; drone 1's bridge could not engage it (PX4 refused OFFBOARD).
-    let mut refused = st(0.0, false);
-    refused.flags |= DroneState::FLAG_FAILSAFE;
-    modes[0].update(&HOVER_FB, Some(&st(1.0, true)), PoseHealth::Fresh, None);
-    modes[1].update(&HOVER_FB, Some(&refused), PoseHealth::Fresh, None);
-    assert_eq!(modes[1].mode(), Mode::Fallback);
-    let now = |i: usize| Some(if i == 0 { st(1.0, true) } else { refused });
-    assert_eq!(
-        step(&mut mission, 0.5, &mut modes, &now),
-        Some(FlightCommand::Algorithm)
-    );
-    assert_eq!(modes[0].mode(), Mode::Algorithm);
-    assert_eq!(
-        modes[1].mode(),
-        Mode::Fallback,
-        "not handed to the algorithm"
-    );
-}
-
-#[test]
 fn a_mission_flight_through_the_loop_ends_on_the_ground() {
     let mut config = CommanderConfig {
         rate_hz: 50.0,
         takeoff_height_m: 1.0,
-        mission: Some(MissionConfig {
-            takeoff: true,
-            algorithm_s: 1.0,
-        }),
         ..Default::default()
     };
     config.realtime.policy = RealtimePolicy::Off;
@@ -344,24 +257,45 @@ fn a_mission_flight_through_the_loop_ends_on_the_ground() {
         &params(&[("speed", 0.3)]),
         null_sink(),
     );
+    // The built-in mission of `--mission-s 1`, run beside the loop as `coflyers fly` runs it.
+    let control = c.control();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let mission = coflyers_commander::mission::Mission::builtin(1.0, false, 30.0);
     let mut fleet = Fleet::line(&ids, 0.0);
     let mut clock = Clock::new(50.0);
     let mut seen = Vec::new();
-    for _ in 0..500 {
-        fleet.advance(&bridges[0], 0.02);
-        fleet.publish(&bridges[0], clock.unix_ns());
-        c.tick(clock.next());
-        let m = c.mode_of(5).unwrap();
-        if seen.last() != Some(&m) {
-            seen.push(m);
+    let report = std::thread::scope(|scope| {
+        let runner = scope.spawn(|| {
+            coflyers_commander::mission::MissionRunner::new(&control, None, &stop).run(&mission)
+        });
+        for _ in 0..20_000 {
+            if runner.is_finished() {
+                break;
+            }
+            fleet.advance(&bridges[0], 0.02);
+            fleet.publish(&bridges[0], clock.unix_ns());
+            c.tick(clock.next());
+            let m = c.mode_of(5).unwrap();
+            if seen.last() != Some(&m) {
+                seen.push(m);
+            }
+            // The runner waits on loop time; give it the CPU between ticks.
+            std::thread::sleep(std::time::Duration::from_micros(200));
         }
-    }
+        stop.store(true, std::sync::atomic::Ordering::Release);
+        runner.join().unwrap()
+    });
+    assert!(report.success(), "{}", report.summary());
+    assert_eq!(report.landed, ids);
+    // (Idle until the runner's takeoff reaches the loop, however soon that is.)
+    let seen: Vec<Mode> = seen.into_iter().skip_while(|&m| m == Mode::Idle).collect();
     assert_eq!(
         seen,
         [
             Mode::TakingOff,
             Mode::Hover,
             Mode::Algorithm,
+            Mode::Hover,
             Mode::Landing,
             Mode::Idle
         ],
@@ -422,33 +356,110 @@ fn operator_commands_take_effect_at_the_next_tick() {
     assert_eq!(bridges[0].command(0).kind, CommandKind::EMERGENCY);
 }
 
-/// A mission's view of a list of modes and a state per row.
-struct ModeList<'a> {
-    modes: &'a mut [DroneMode],
-    state: &'a dyn Fn(usize) -> Option<DroneState>,
-}
-
-impl MissionDrones for ModeList<'_> {
-    fn len(&self) -> usize {
-        self.modes.len()
+/// The Python client (clients/python/coflyers_client.py, standard library only) drives a whole
+/// flight of a real commander through its control socket: version check, takeoff, algorithm,
+/// parameters, a swap, landing, status.
+#[test]
+fn a_python_script_flies_the_commander_through_the_control_socket() {
+    let mut config = CommanderConfig {
+        rate_hz: 50.0,
+        takeoff_height_m: 1.0,
+        ..Default::default()
+    };
+    config.realtime.policy = RealtimePolicy::Off;
+    let ids: Vec<u32> = vec![0, 1, 2];
+    let (mut c, bridges) = build(
+        config,
+        &[("virtual", ids.clone())],
+        Environment::arena_only(ArenaView {
+            min_m: [-20.0, -20.0, 0.0],
+            max_m: [20.0, 20.0, 4.0],
+            ..Default::default()
+        }),
+        "template",
+        &[],
+        null_sink(),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("ctl.sock");
+    let server = coflyers_commander::control::ControlServer::bind(&socket, c.control()).unwrap();
+    let clients = concat!(env!("CARGO_MANIFEST_DIR"), "/../../clients/python");
+    let script = dir.path().join("fly.py");
+    std::fs::write(
+        &script,
+        r#"
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from coflyers_client import Commander, CommanderError, PROTOCOL_VERSION
+out = {}
+with Commander(sys.argv[2]) as cf:
+    out["version"] = cf.status()["protocol_version"]
+    cf.takeoff()
+    cf.wait_for_mode("hover", timeout_s=60)
+    cf.algorithm([0, 2])
+    # A flight command returns once the status shows it.
+    out["modes_flying"] = cf.modes()
+    cf.set_params({"v_flock": 0.4})
+    try:
+        cf.set_params({"no_such_param": 1.0})
+    except CommanderError as e:
+        out["refused"] = str(e)
+    out["generation"] = cf.swap("vasarhelyi", {"v_flock": 0.3})
+    out["plugin"] = cf.status()["plugin"]
+    cf.land()
+    s = cf.wait_for_mode("idle", timeout_s=60)
+    out["landed"] = sorted(d["id"] for d in s["drones"] if d["mode"] == "idle")
+print(json.dumps(out))
+"#,
+    )
+    .unwrap();
+    let mut py = std::process::Command::new(coflyers_testkit::python::stdlib_python())
+        .arg(&script)
+        .arg(clients)
+        .arg(&socket)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut fleet = Fleet::line(&ids, 0.0);
+    let mut clock = Clock::new(50.0);
+    let control = c.control();
+    let mut exited = None;
+    for _ in 0..60_000 {
+        if let Some(s) = py.try_wait().unwrap() {
+            exited = Some(s);
+            break;
+        }
+        fleet.advance(&bridges[0], 0.02);
+        fleet.publish(&bridges[0], clock.unix_ns());
+        c.tick(clock.next());
+        control.pump();
+        std::thread::sleep(std::time::Duration::from_micros(300));
     }
-    fn mode(&self, i: usize) -> Mode {
-        self.modes[i].mode()
-    }
-    fn state(&self, i: usize) -> Option<DroneState> {
-        (self.state)(i)
-    }
-    fn apply(&mut self, i: usize, cmd: FlightCommand) -> bool {
-        let s = (self.state)(i);
-        self.modes[i].apply(cmd, s.as_ref())
-    }
-}
-
-fn step(
-    mission: &mut Mission,
-    time_s: f64,
-    modes: &mut [DroneMode],
-    state: &dyn Fn(usize) -> Option<DroneState>,
-) -> Option<FlightCommand> {
-    mission.step(time_s, &mut ModeList { modes, state })
+    let status = exited.unwrap_or_else(|| {
+        let _ = py.kill();
+        panic!("the script did not finish");
+    });
+    let out = py.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        status.success(),
+        "script failed: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(r["version"], coflyers_commander::control::PROTOCOL_VERSION);
+    assert_eq!(r["modes_flying"]["0"], "algorithm", "{r}");
+    assert_eq!(r["modes_flying"]["1"], "hover", "{r}");
+    assert_eq!(r["modes_flying"]["2"], "algorithm", "{r}");
+    assert!(
+        r["refused"].as_str().unwrap().contains("no_such_param"),
+        "{r}"
+    );
+    assert_eq!(r["generation"], 2, "{r}");
+    assert_eq!(r["plugin"], "vasarhelyi", "{r}");
+    assert_eq!(r["landed"], serde_json::json!([0, 1, 2]), "{r}");
+    assert_eq!(c.generation(), 2);
+    assert!(ids.iter().all(|&d| c.mode_of(d) == Some(Mode::Idle)));
+    drop(server);
 }

@@ -329,11 +329,21 @@ impl Flight {
 
     /// Asks the commander to stop through the control socket, waits for it and returns the
     /// run report it printed (JSON).
+    /// A commander that already ended by itself (a mission that landed) is just waited for.
     pub fn shutdown(&mut self) -> serde_json::Value {
-        let mut client = self.client();
-        client.shutdown().unwrap();
+        if self.commander.as_mut().unwrap().running() {
+            let mut client = self.client();
+            // It may end by itself in between (a mission): its exit is checked below.
+            let _ = client.shutdown();
+        }
+        self.finish(Duration::from_secs(30))
+    }
+
+    /// Waits (at most `timeout`) for the commander to exit by itself, asserts exit 0 and returns
+    /// the run report it printed (JSON).
+    pub fn finish(&mut self, timeout: Duration) -> serde_json::Value {
         let c = self.commander.as_mut().unwrap();
-        let status = c.wait(Duration::from_secs(30));
+        let status = c.wait(timeout);
         assert!(status.success(), "commander failed: {status}\n{}", c.log());
         let out = c.output();
         let line = out

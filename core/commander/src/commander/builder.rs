@@ -1,7 +1,7 @@
 //! Building a [`Commander`]: the fleets, the map, the initial plugin, the swap factory and the
 //! log sink, checked and sized once.
 
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -171,7 +171,6 @@ impl CommanderBuilder {
             plugin_io: PluginBuffers::new(n),
             safety_io: SafetyBuffers::new(n),
             safety: SafetyFilter::new(limits, n),
-            mission: config.mission.clone().map(crate::modes::Mission::new),
             sink: sink.unwrap_or_else(|| Box::new(NullSink::new())),
             tick: 0,
             last_mono_ns: 0,
@@ -300,6 +299,7 @@ fn control_handle(
             .iter()
             .map(|f| f.link.describe().to_string())
             .collect(),
+        takeoff_height_bits: AtomicU64::new(config.takeoff_height_m.to_bits()),
     };
     (control, slot)
 }

@@ -1,6 +1,6 @@
 //! The control plane's handle on a running commander.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use coflyers_wire::link::PeerStatus;
@@ -23,6 +23,8 @@ pub struct CommanderControl {
     pub(super) row_fleet: Vec<usize>,
     pub(super) fleet_names: Vec<String>,
     pub(super) link_names: Vec<String>,
+    /// Height of the next takeoff, m (`f64` bits; read by the loop at every tick).
+    pub(super) takeoff_height_bits: AtomicU64,
 }
 
 impl CommanderControl {
@@ -52,6 +54,35 @@ impl CommanderControl {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .clone()
+    }
+
+    /// Waits until the loop publishes its next snapshot (bounded by the control timeout).
+    fn wait_for_snapshot(&self) {
+        let seen = self.snapshot().tick;
+        let end = std::time::Instant::now() + self.swap.timeout();
+        while self.snapshot().tick == seen && std::time::Instant::now() < end {
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        }
+    }
+
+    /// The loop rate, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    /// Sets the height later takeoffs climb to, m (a drone keeps the height it took off to).
+    pub fn set_takeoff_height(&self, height_m: f64) -> Result<(), String> {
+        if !(height_m.is_finite() && height_m > 0.0) {
+            return Err(format!("takeoff height {height_m} m: must be > 0"));
+        }
+        self.takeoff_height_bits
+            .store(height_m.to_bits(), Ordering::Release);
+        Ok(())
+    }
+
+    /// The height of the next takeoff, m.
+    pub fn takeoff_height_m(&self) -> f64 {
+        f64::from_bits(self.takeoff_height_bits.load(Ordering::Acquire))
     }
 
     /// The drones this commander flies, in id order.
@@ -100,6 +131,7 @@ impl ControlApi for CommanderControl {
         let s = self.snapshot();
         let (lat, dur) = (s.lateness.summary(), s.tick_duration.summary());
         Status {
+            protocol_version: crate::control::PROTOCOL_VERSION,
             rate_hz: self.rate_hz,
             ticks: s.tick,
             overruns: s.overruns,
@@ -158,9 +190,13 @@ impl ControlApi for CommanderControl {
         self.swap.set_params(params)
     }
 
+    /// Returns once the loop applied the command and published a status snapshot after it,
+    /// so that a `status` that follows shows the new modes.
     fn flight(&self, command: FlightCommand, drones: &Drones) -> Result<(), String> {
         let id = self.request_flight(command, drones)?;
-        self.swap.wait(id).map(|_| ())
+        self.swap.wait(id)?;
+        self.wait_for_snapshot();
+        Ok(())
     }
 
     fn shutdown(&self) -> Result<(), String> {

@@ -73,6 +73,10 @@ pub struct FleetStatus {
 /// A snapshot of the running commander.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Status {
+    /// Version of the control protocol the commander speaks ([`super::PROTOCOL_VERSION`];
+    /// docs/control-protocol.md). 0 from a commander older than the field.
+    #[serde(default)]
+    pub protocol_version: u32,
     pub rate_hz: f64,
     pub ticks: u64,
     pub overruns: u64,

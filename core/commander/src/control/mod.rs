@@ -24,6 +24,10 @@ use api::{Drones, FlightCommand, PluginRequest};
 pub use client::ControlClient;
 pub use server::ControlServer;
 
+/// Version of the JSON protocol on the control socket (core/commander/docs/control-protocol.md),
+/// reported in every `status` reply. Raised when a request or a reply changes incompatibly.
+pub const PROTOCOL_VERSION: u32 = 1;
+
 /// Longest request or response line accepted, bytes.
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 

@@ -53,4 +53,16 @@ pub enum LogEvent {
         fleet: String,
         status: String,
     },
+    /// A mission step started, finished or failed (`status`: `start`, `done`, `failed: …`) at
+    /// about `tick` (the control side's newest snapshot).
+    Mission {
+        tick: u64,
+        /// 1-based step number.
+        step: u32,
+        /// Its line in the mission file (0 for a built-in mission).
+        line: u32,
+        action: String,
+        drones: Drones,
+        status: String,
+    },
 }

@@ -170,7 +170,7 @@ fn command_schema() -> String {
     )
 }
 
-const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"commander log event","type":"object","properties":{"event":{"type":"string","enum":["plugin_swap","plugin_revert","params","control","fault","link"]},"tick":{"type":"integer"}},"required":["event","tick"]}"#;
+const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"commander log event","type":"object","properties":{"event":{"type":"string","enum":["plugin_swap","plugin_revert","params","control","fault","link","mission"]},"tick":{"type":"integer"}},"required":["event","tick"]}"#;
 
 fn event_tick(e: &LogEvent) -> u64 {
     match e {
@@ -179,7 +179,8 @@ fn event_tick(e: &LogEvent) -> u64 {
         | LogEvent::Params { tick, .. }
         | LogEvent::Control { tick, .. }
         | LogEvent::Fault { tick, .. }
-        | LogEvent::Link { tick, .. } => *tick,
+        | LogEvent::Link { tick, .. }
+        | LogEvent::Mission { tick, .. } => *tick,
     }
 }
 

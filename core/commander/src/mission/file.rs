@@ -213,7 +213,10 @@ impl Mission {
             return Err(key_err("sets.all", "`all` is predefined".into()));
         }
         if raw.step.is_empty() {
-            return Err(key_err("step", "a mission needs at least one [[step]]".into()));
+            return Err(key_err(
+                "step",
+                "a mission needs at least one [[step]]".into(),
+            ));
         }
         if raw.step.len() > MAX_STEPS {
             return Err(key_err(
@@ -224,16 +227,17 @@ impl Mission {
         let mut steps = Vec::with_capacity(raw.step.len());
         for (i, spanned) in raw.step.iter().enumerate() {
             let line = line_of(text, spanned.span().start);
-            let step = check_step(spanned.get_ref(), &raw.sets, line).map_err(
-                |(key, message)| MissionError::Step {
-                    path: path.into(),
-                    line,
-                    step: i + 1,
-                    action: spanned.get_ref().action.clone(),
-                    key,
-                    message,
-                },
-            )?;
+            let step =
+                check_step(spanned.get_ref(), &raw.sets, line).map_err(|(key, message)| {
+                    MissionError::Step {
+                        path: path.into(),
+                        line,
+                        step: i + 1,
+                        action: spanned.get_ref().action.clone(),
+                        key,
+                        message,
+                    }
+                })?;
             steps.push(step);
         }
         Ok(Mission {
@@ -398,4 +402,93 @@ fn check_step(
         drones,
         line,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Mission, String> {
+        Mission::parse(text, Path::new("m.toml")).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_shipped_mission_loads() {
+        let path = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/mission_demo.toml"
+        ));
+        let m = Mission::load(path).unwrap();
+        assert_eq!(m.name, "demo");
+        assert_eq!(m.timeout_s, 40.0);
+        assert_eq!(m.steps.len(), 11);
+        assert_eq!(
+            m.steps[0].action,
+            Action::Takeoff {
+                height_m: Some(1.0)
+            }
+        );
+        assert_eq!(m.steps[0].drones, Drones::Ids((0..8).collect()));
+        assert_eq!(
+            m.steps[6].action,
+            Action::Swap {
+                plugin: "template".into(),
+                params: vec![("height".into(), 1.2), ("v_flock".into(), 0.2)],
+                handover: false
+            }
+        );
+        assert_eq!(
+            m.steps[10],
+            Step {
+                action: Action::Land,
+                drones: Drones::All,
+                line: m.steps[10].line
+            }
+        );
+        assert!(m.steps.windows(2).all(|w| w[0].line < w[1].line));
+    }
+
+    #[test]
+    fn errors_name_the_file_the_line_and_the_key() {
+        let text = "[[step]]\ndo = \"takeoff\"\n\n[[step]]\ndo = \"wait\"\nheight_m = 2\n";
+        let e = parse(text).unwrap_err();
+        assert_eq!(
+            e,
+            "m.toml:4: step 2 (`wait`): height_m: does not apply to `wait`"
+        );
+        let e = parse("[[step]]\ndo = \"fly\"\n").unwrap_err();
+        assert_eq!(e, "m.toml:1: step 1 (`fly`): s: missing (seconds)");
+        let e = parse("[[step]]\ndo = \"jump\"\n").unwrap_err();
+        assert!(
+            e.starts_with("m.toml:1: step 1 (`jump`): do: unknown action"),
+            "{e}"
+        );
+        let e = parse("[[step]]\ndo = \"land\"\ndrones = \"left\"\n").unwrap_err();
+        assert!(e.contains("drones: no set `left`"), "{e}");
+        let e = parse("[[step]]\ndo = \"takeoff\"\nheight_m = -1\n").unwrap_err();
+        assert!(e.contains("height_m: -1: must be > 0"), "{e}");
+        let e = parse("[[step]]\ndo = \"land\"\nspeed = 3\n").unwrap_err();
+        assert!(
+            e.starts_with("m.toml: ") && e.contains("line 3") && e.contains("speed"),
+            "{e}"
+        );
+        let e = parse("timeout_s = 0\n[[step]]\ndo = \"land\"\n").unwrap_err();
+        assert_eq!(e, "m.toml: timeout_s: 0: must be > 0");
+        assert_eq!(
+            parse("name = \"x\"\n").unwrap_err(),
+            "m.toml: step: a mission needs at least one [[step]]"
+        );
+        let e = parse("[[step]]\ndo = \"set_params\"\n").unwrap_err();
+        assert!(e.contains("params: missing"), "{e}");
+    }
+
+    #[test]
+    fn the_builtin_mission_takes_off_unless_airborne() {
+        let m = Mission::builtin(5.0, false, 30.0);
+        let actions: Vec<&str> = m.steps.iter().map(|s| s.action.name()).collect();
+        assert_eq!(actions, ["takeoff", "fly", "land"]);
+        let m = Mission::builtin(5.0, true, 30.0);
+        let actions: Vec<&str> = m.steps.iter().map(|s| s.action.name()).collect();
+        assert_eq!(actions, ["fly", "land"]);
+    }
 }
