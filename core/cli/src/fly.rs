@@ -14,7 +14,7 @@ use coflyers_commander::commander::{
     Commander, Environment, EventSink, FleetLink, plugin_capacity,
 };
 use coflyers_commander::config::{CommanderConfig, InitialMode, MissionConfig};
-use coflyers_commander::control::api::PluginRequest;
+use coflyers_commander::control::api::{ControlApi, PluginRequest};
 use coflyers_commander::control::default_socket_path;
 use coflyers_commander::control::server::ControlServer;
 use coflyers_commander::log::file::LogHeader;

@@ -169,3 +169,106 @@ fn vasarhelyi_16_over_udp_matches_the_offline_simulator() {
     let (c, b) = ports(0);
     fly_and_compare("udp16", Link::Udp(c, b));
 }
+
+/// Flies `scenario` (with `set`) through `coflyers fly` and `coflyers bridge sim`, then
+/// recomputes from the log's poses, with the simulator's code (`Surroundings`, as `World` uses
+/// it), what the plugin must have been handed at each tick, and compares it with the digests
+/// the commander logged of what it did hand: obstacle poses, shills, lidar ranges. Returns the
+/// ticks compared and how many distinct obstacle digests and lidar ticks with a hit were seen.
+fn environment_matches_the_simulator(
+    test: &str,
+    scenario: &str,
+    set: &[&str],
+    n: usize,
+) -> (u64, usize, u64) {
+    use coflyers_sim::surroundings::{Surroundings, ViewDigest};
+    let path = flight::repo().join("configs").join(scenario);
+    let mut f = Flight::new(test, &[("v", &format!("0-{}", n - 1), Link::Shm)]);
+    f.scenario = path.clone();
+    f.scenario_set = set
+        .iter()
+        .flat_map(|s| ["--set".to_string(), s.to_string()])
+        .collect();
+    f.start_bridge("v", &["--airborne"]);
+    f.start_commander(&["--airborne", "--rate-hz", "10", "--duration-s", "8"]);
+    let c = f.commander.as_mut().unwrap();
+    let exit = c.wait(Duration::from_secs(90));
+    assert!(exit.success(), "{}", c.log());
+
+    let ov: Vec<Override> = set.iter().map(|s| Override::parse(s).unwrap()).collect();
+    let s = load_file(&path, &ov).unwrap();
+    let mut env = Surroundings::from_scenario(&s, n).unwrap();
+    let (header, mut reader) = FlightLogReader::open(&f.log).unwrap();
+    let period_s = header.period_s;
+    let (mut compared, mut last_tick, mut hits) = (0u64, 0u64, 0u64);
+    let mut obstacle_digests = std::collections::BTreeSet::new();
+    while let Some(fr) = reader.next_frame().unwrap() {
+        let Frame::Tick(rec) = fr else { continue };
+        // The obstacles move one step per loop period, on the loop's clock.
+        for t in last_tick + 1..=rec.tick {
+            env.advance(t as f64 * period_s, period_s);
+        }
+        last_tick = last_tick.max(rec.tick);
+        if rec.plugin_ran == 0 {
+            continue;
+        }
+        let agents: Vec<AgentObservation> = rec
+            .drones()
+            .iter()
+            .filter(|r| row_in_plugin(r))
+            .map(|r| r.observation)
+            .collect();
+        env.scan(&agents);
+        let (view, lidar) = env.views();
+        // SAFETY: the views point into `env`, alive here; the lidar holds `n` agents.
+        let want = unsafe { ViewDigest::of(&view, lidar.as_ref(), agents.len()) };
+        let logged = ViewDigest {
+            obstacles: rec.obstacles_digest,
+            shills: rec.shills_digest,
+            lidar: rec.lidar_digest,
+        };
+        assert_eq!(logged, want, "tick {} ({} agents)", rec.tick, agents.len());
+        obstacle_digests.insert(want.obstacles);
+        if let Some(l) = env.lidar() {
+            hits += l.ranges_m()[..agents.len() * l.grid().n_beams()]
+                .iter()
+                .any(|r| r.is_finite()) as u64;
+        }
+        compared += 1;
+    }
+    (compared, obstacle_digests.len(), hits)
+}
+
+/// configs/obstacles.toml (four obstacles, one moving; a 60-beam lidar on every drone): the
+/// commander hands the plugin what the simulator's code computes from the same poses.
+#[test]
+fn the_commander_hands_the_plugin_the_simulators_obstacles_shills_and_lidar() {
+    let (compared, obstacle_states, hits) =
+        environment_matches_the_simulator("env-obstacles", "obstacles.toml", &[], 10);
+    assert!(compared >= 60, "{compared} ticks compared");
+    assert!(
+        obstacle_states >= 60,
+        "the moving obstacle moved: {obstacle_states} states"
+    );
+    assert!(
+        hits > 0,
+        "the lidar saw the obstacles or walls at {hits} ticks"
+    );
+}
+
+/// configs/terrain.toml with its lidar on: the lidar's terrain scan and the shills match too.
+#[test]
+fn the_commander_hands_the_plugin_the_simulators_terrain_lidar() {
+    let (compared, _, hits) = environment_matches_the_simulator(
+        "env-terrain",
+        "terrain.toml",
+        &[
+            "number=16",
+            "sensor.activate=true",
+            "sensor.r_sense_max_m=40",
+        ],
+        16,
+    );
+    assert!(compared >= 60, "{compared} ticks compared");
+    assert!(hits > 0, "the lidar saw the canyon at {hits} ticks");
+}

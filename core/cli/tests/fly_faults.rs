@@ -388,3 +388,101 @@ fn a_mission_takes_off_flies_and_lands_over_udp() {
         "{algo_ticks} drone-ticks under the algorithm"
     );
 }
+
+/// A mission file (configs/mission_demo.toml: two groups take off to different heights, fly,
+/// a parameter change, a plugin swap, landing group by group) flown by `coflyers fly --mission`:
+/// the commander exits 0 by itself once every drone has landed, every step is a `mission`
+/// event of the flight log, the groups flew at their heights, and the log replays.
+#[test]
+fn a_mission_file_flies_swaps_and_lands_then_the_commander_exits() {
+    use coflyers_commander::log::event::LogEvent;
+    let mission = repo().join("configs/mission_demo.toml");
+    let mut f = Flight::new("mission-file", &[("v", "0-15", Link::Shm)]);
+    f.start_bridge("v", &[]);
+    f.start_commander(&["--rate-hz", "20", "--mission", mission.to_str().unwrap()]);
+    let report = f.finish(Duration::from_secs(120));
+    assert_eq!(report["faults"], 0, "{report}");
+    let (_, events) = FlightLogReader::read_events(&f.log).unwrap();
+    let done: Vec<(u32, String)> = events
+        .iter()
+        .filter_map(|e| match e {
+            LogEvent::Mission {
+                step,
+                action,
+                status,
+                ..
+            } if status == "done" => Some((*step, action.clone())),
+            _ => None,
+        })
+        .collect();
+    let actions: Vec<&str> = done.iter().map(|(_, a)| a.as_str()).collect();
+    assert_eq!(
+        actions,
+        [
+            "takeoff",
+            "takeoff",
+            "wait",
+            "fly",
+            "set_params",
+            "fly",
+            "swap",
+            "fly",
+            "hover",
+            "land",
+            "land"
+        ],
+        "{events:#?}"
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, LogEvent::PluginSwap { plugin, .. } if plugin == "template")),
+        "the swap is logged"
+    );
+    // The back group took off to 1.5 m, the front group to 1.0 m.
+    let (_, mut reader) = FlightLogReader::open(&f.log).unwrap();
+    // (Hovering before its first algorithm tick, each drone is at its takeoff height.)
+    let (mut max_z, mut flown) = ([0.0f64; 16], [false; 16]);
+    while let Some(fr) = reader.next_frame().unwrap() {
+        let Frame::Tick(rec) = fr else { continue };
+        for r in rec.drones() {
+            let i = r.observation.id as usize;
+            flown[i] |= r.mode == 3;
+            if r.mode == 2 && !flown[i] {
+                max_z[i] = max_z[i].max(r.observation.position_m[2]);
+            }
+        }
+    }
+    assert!(
+        max_z[..8].iter().all(|&z| (z - 1.0).abs() < 0.25),
+        "{max_z:?}"
+    );
+    assert!(
+        max_z[8..].iter().all(|&z| (z - 1.5).abs() < 0.25),
+        "{max_z:?}"
+    );
+    replay_ok(&f);
+}
+
+/// A mission whose step fails (a swap to a plugin that does not exist) lands everyone and
+/// makes the commander exit non-zero, naming the file, the line and the step.
+#[test]
+fn a_failing_mission_step_lands_everyone_and_exits_non_zero() {
+    let mut f = Flight::new("mission-bad", &[("v", "0-3", Link::Shm)]);
+    let mission = f.write_file(
+        "bad.toml",
+        "timeout_s = 30\n[[step]]\ndo = \"takeoff\"\n\n[[step]]\ndo = \"swap\"\nplugin = \"no_such_plugin\"\n",
+    );
+    f.scenario_set = vec!["--set".into(), "number=4".into()];
+    f.start_bridge("v", &[]);
+    f.start_commander(&["--rate-hz", "20", "--mission", mission.to_str().unwrap()]);
+    let c = f.commander.as_mut().unwrap();
+    let status = c.wait(Duration::from_secs(90));
+    assert!(!status.success(), "{}", c.log());
+    let log = c.log();
+    assert!(
+        log.contains("bad.toml:5: step 2 (`swap`)") && log.contains("no_such_plugin"),
+        "{log}"
+    );
+    assert!(log.contains("all 4 drones landed"), "{log}");
+}

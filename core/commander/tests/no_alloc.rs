@@ -1,5 +1,5 @@
-//! The loop does not allocate: 16 drones in two fleets under the Vásárhelyi plugin, poses every
-//! tick, ≥ 5000 counted ticks on this thread with a swap, a parameter change, a plugin fault
+//! The loop does not allocate: 16 drones in two fleets under the Vásárhelyi plugin in the map of
+//! configs/obstacles.toml (moving obstacle, lidar), poses every tick, ≥ 5000 counted ticks on this thread with a swap, a parameter change, a plugin fault
 //! and its revert, and operator commands in between (made on a control thread).
 
 #[path = "common/commander_support.rs"]
@@ -9,7 +9,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use coflyers_abi::ArenaView;
 use coflyers_commander::commander::{Environment, NullSink};
 use coflyers_commander::config::{CommanderConfig, InitialMode};
 use coflyers_commander::control::api::{ControlApi, Drones, FlightCommand, PluginRequest};
@@ -44,11 +43,15 @@ fn ticks_do_not_allocate_through_swaps_params_faults_and_operator_commands() {
     config.realtime.policy = RealtimePolicy::Off;
     let a: Vec<u32> = (0..8).collect();
     let b: Vec<u32> = (8..16).collect();
-    let env = Environment::arena_only(ArenaView {
-        min_m: [-50.0, -50.0, 0.0],
-        max_m: [80.0, 50.0, 5.0],
-        ..Default::default()
-    });
+    // configs/obstacles.toml's map: four obstacles (one moving on the loop's clock), walls and
+    // a 60-beam lidar scanned for every drone at every tick.
+    let scenario = coflyers_sim::scenario::load_file(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/obstacles.toml").as_ref(),
+        &[],
+    )
+    .unwrap();
+    let env = Environment::from_scenario(&scenario, 16).unwrap();
+    assert!(env.lidar().is_some() && !env.map().obstacles.is_empty());
     let (mut c, bridges) = build(
         config,
         &[("a", a.clone()), ("b", b.clone())],

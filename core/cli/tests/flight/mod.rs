@@ -157,6 +157,10 @@ pub struct Flight {
     pub log: PathBuf,
     pub bridges: Vec<Proc>,
     pub commander: Option<Proc>,
+    /// The scenario both sides fly and its `--set` arguments (default: [`scenario`] with
+    /// [`SCENARIO_SET`]).
+    pub scenario: PathBuf,
+    pub scenario_set: Vec<String>,
     tag: String,
 }
 
@@ -201,6 +205,8 @@ impl Flight {
             dir,
             bridges: Vec::new(),
             commander: None,
+            scenario: scenario(),
+            scenario_set: SCENARIO_SET.iter().map(|s| s.to_string()).collect(),
             tag,
         }
     }
@@ -232,10 +238,10 @@ impl Flight {
             "--fleet".into(),
             self.fleet_name(name),
             "--scenario".into(),
-            scenario().display().to_string(),
+            self.scenario.display().to_string(),
             "--quiet".into(),
         ];
-        args.extend(SCENARIO_SET.iter().map(|s| s.to_string()));
+        args.extend(self.scenario_set.iter().cloned());
         args.extend(extra.iter().map(|s| s.to_string()));
         let p = Proc::spawn(&format!("bridge-{name}"), self.dir.path(), &args);
         self.bridges.push(p);
@@ -246,7 +252,7 @@ impl Flight {
         let mut args: Vec<String> = vec![
             "fly".into(),
             self.fleet_file.display().to_string(),
-            scenario().display().to_string(),
+            self.scenario.display().to_string(),
             "--socket".into(),
             self.socket.display().to_string(),
             "--log".into(),
@@ -255,7 +261,7 @@ impl Flight {
             "off".into(),
             "--quiet".into(),
         ];
-        args.extend(SCENARIO_SET.iter().map(|s| s.to_string()));
+        args.extend(self.scenario_set.iter().cloned());
         args.extend(extra.iter().map(|s| s.to_string()));
         self.commander = Some(Proc::spawn("commander", self.dir.path(), &args));
     }
