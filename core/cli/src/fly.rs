@@ -31,6 +31,9 @@ use coflyers_wire::link::LinkTiming;
 use crate::registry::Choice;
 use crate::{interrupt, sim};
 
+/// How long the control socket stays up after a mission ended, before the process exits.
+const MISSION_END_GRACE: Duration = Duration::from_secs(2);
+
 /// Arguments of `coflyers fly`.
 #[derive(Args)]
 pub struct FlyArgs {
@@ -59,8 +62,8 @@ pub struct FlyArgs {
     /// The drones are already airborne: the algorithm flies them from the first pose.
     #[arg(long)]
     pub airborne: bool,
-    /// Unattended flight: take off, fly the algorithm for this long (s), land, then exit (0 once
-    /// every drone has landed, 1 naming the drones that did not).
+    /// Unattended flight: take off, fly the algorithm for this long (s), land, then exit 2 s
+    /// later (0 once every drone has landed, 1 naming the drones that did not).
     #[arg(long, value_name = "S", conflicts_with = "mission")]
     pub mission_s: Option<f64>,
     /// Unattended flight from a mission file (TOML steps: takeoff, wait, fly, swap, set_params,
@@ -294,7 +297,12 @@ pub fn run(args: FlyArgs) -> Result<()> {
         let (control, stop) = (control.clone(), stop.clone());
         std::thread::spawn(move || {
             let report = MissionRunner::new(&control, Some(events.as_ref()), &stop).run(&m);
-            // The mission is over: end the loop (the drones are down, or named below).
+            // The mission is over: after a short grace (so that a watcher polling the control
+            // socket sees the final state), end the loop; the drones are down, or named below.
+            let grace = std::time::Instant::now() + MISSION_END_GRACE;
+            while std::time::Instant::now() < grace && !stop.load(Ordering::Acquire) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
             let _ = control.shutdown();
             report
         })

@@ -361,14 +361,9 @@ fn a_mission_takes_off_flies_and_lands_over_udp() {
     f.start_bridge("v", &[]);
     f.start_commander(&["--rate-hz", "20", "--mission-s", "6"]);
     f.wait_status("algorithm after takeoff", Duration::from_secs(60), flying);
-    let s = f.wait_status("landed", Duration::from_secs(60), |s| {
-        s.drones
-            .iter()
-            .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
-    });
-    assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
     // Unattended: the commander ends by itself, exit 0, once every drone has landed.
-    let report = f.finish(Duration::from_secs(60));
+    let report = f.finish(Duration::from_secs(90));
+    f.assert_landed();
     assert_eq!(report["faults"], 0, "{report}");
     // In the log: everyone was airborne under the algorithm, then on the ground.
     let (_, mut reader) = FlightLogReader::open(&f.log).unwrap();

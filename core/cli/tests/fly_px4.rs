@@ -95,13 +95,9 @@ fn four_px4_vehicles_take_off_flock_and_land() {
     f.wait_status("flocking after takeoff", Duration::from_secs(60), |s| {
         s.drones.len() == 4 && s.drones.iter().all(|d| d.mode == "algorithm" && !d.lost)
     });
-    let s = f.wait_status("landed", Duration::from_secs(60), |s| {
-        s.drones
-            .iter()
-            .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
-    });
-    assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
-    let report = f.shutdown();
+    // The mission ends the commander (exit 0) once every vehicle has landed.
+    let report = f.finish(Duration::from_secs(90));
+    f.assert_landed();
     assert_eq!(report["faults"], 0, "{report}");
 
     // What the emulators integrated, as the commander saw it: up, moving under the algorithm,
@@ -286,7 +282,12 @@ fn a_px4_vehicle_that_drops_out_mid_flight_is_lost_and_the_others_fly_on_and_lan
         s.drones.iter().filter(|d| d.id != 2).all(|d| !d.lost),
         "{s:#?}"
     );
-    let _ = f.shutdown();
+    // The mission cannot land drone 2: stopped now, the commander exits non-zero naming it.
+    let _ = f.client().shutdown();
+    let c = f.commander.as_mut().unwrap();
+    let status = c.wait(Duration::from_secs(60));
+    assert!(!status.success(), "{}", c.log());
+    assert!(c.log().contains("not landed: 2 ("), "{}", c.log());
     // The others flew under the algorithm after the loss; drone 2 was left out of it.
     let rows = logged_rows(&f.log);
     let lost_at = rows[2]

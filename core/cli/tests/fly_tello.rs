@@ -380,16 +380,12 @@ fn four_tellos_take_off_flock_and_land() {
         assert_eq!(mode(s), "flying", "Tello {i} under the algorithm: {s}");
         assert!(pos(s)[2] > 0.4, "Tello {i} is not up: {s}");
     }
-    let s = f.wait_status("landed", Duration::from_secs(90), |s| {
-        s.drones
-            .iter()
-            .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
-    });
-    assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
+    // The mission ends the commander (exit 0) once every drone has landed.
+    let report = f.finish(Duration::from_secs(90));
+    f.assert_landed();
     let down = emu.wait_status("all landed", Duration::from_secs(30), |t| {
         t.iter().all(|s| mode(s) == "landed")
     });
-    let report = f.shutdown();
     assert_eq!(report["faults"], 0, "{report}");
 
     // What the emulated Tellos did: SDK mode, takeoff, land, nothing refused; every one moved
@@ -507,12 +503,9 @@ fn a_mixed_swarm_of_two_tellos_and_three_virtual_drones_flies_one_mission() {
             .all(|(d, p0)| (d.position_m[0] - p0[0]).hypot(d.position_m[1] - p0[1]) > 0.3)
     });
     assert!(mid.drones.iter().all(|d| d.mode == "algorithm"), "{mid:#?}");
-    let s = f.wait_status("landed", Duration::from_secs(90), |s| {
-        s.drones
-            .iter()
-            .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
-    });
-    assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
+    // The mission ends the commander (exit 0) once every drone has landed.
+    let report = f.finish(Duration::from_secs(90));
+    let rows = f.assert_landed();
     let tellos = emu.wait_status("both Tellos landed", Duration::from_secs(30), |t| {
         t.iter().all(|s| mode(s) == "landed")
     });
@@ -524,13 +517,12 @@ fn a_mixed_swarm_of_two_tellos_and_three_virtual_drones_flies_one_mission() {
         );
         // What the commander saw of the Tello is what the emulator flew (through NatNet).
         let p = pos(t);
-        let c = s.drones[i].position_m;
+        let c = rows[i].observation.position_m;
         assert!(
             (p[0] - c[0]).abs() < 0.05 && (p[1] - c[1]).abs() < 0.05,
             "Tello {i}: emulator {p:?}, commander {c:?}"
         );
     }
-    let report = f.shutdown();
     assert_eq!(report["faults"], 0, "{report}");
 }
 
@@ -746,15 +738,17 @@ fn garbage_on_every_socket_is_counted_and_the_flight_goes_on() {
             SocketAddr::from(([127, 0, 0, 1], b)),
         ],
     );
-    let s = f.wait_status("landed after the mission", Duration::from_secs(90), |s| {
-        s.drones
-            .iter()
-            .all(|d| d.mode == "idle" && d.position_m[2] < 0.15)
+    // The commander counts what reaches its socket from addresses that are not the bridge's.
+    let s = f.wait_status("garbage counted", Duration::from_secs(90), |s| {
+        let fl = &s.fleets[0];
+        fl.rejected + fl.malformed + fl.forged > 0
     });
+    // The mission ends the commander (exit 0) once every drone has landed.
+    let report = f.finish(Duration::from_secs(90));
+    f.assert_landed();
     let sent = sprayer.sent();
     drop(sprayer);
     assert!(sent > 100, "only {sent} garbage datagrams");
-    assert!(s.drones.iter().all(|d| !d.lost), "{s:#?}");
     // The commander counted what reached its socket (from addresses that are not the
     // bridge's: `rejected`) and acted on none of it.
     let fl = &s.fleets[0];
@@ -772,7 +766,6 @@ fn garbage_on_every_socket_is_counted_and_the_flight_goes_on() {
             "Tello {i} never flew: {s}"
         );
     }
-    let report = f.shutdown();
     assert_eq!(report["faults"], 0, "{report}");
     // Never acted on: every pose the commander used is a genuine one, so no observed
     // position jumps more than a Tello can fly in one tick.

@@ -333,6 +333,36 @@ impl Flight {
         text
     }
 
+    /// The drones' rows of the flight log's last tick (what the commander last saw: after a
+    /// mission, the process has exited and its socket is gone).
+    pub fn final_rows(&self) -> Vec<coflyers_commander::log::record::DroneTick> {
+        let (_, mut reader) = coflyers_commander::log::FlightLogReader::open(&self.log).unwrap();
+        let mut last = Vec::new();
+        while let Some(f) = reader.next_frame().unwrap() {
+            if let coflyers_commander::log::Frame::Tick(rec) = f {
+                last = rec.drones().to_vec();
+            }
+        }
+        last
+    }
+
+    /// Every row of [`Flight::final_rows`] is idle, on the ground, with a fresh pose.
+    pub fn assert_landed(&self) -> Vec<coflyers_commander::log::record::DroneTick> {
+        let rows = self.final_rows();
+        assert!(!rows.is_empty(), "no tick logged");
+        for r in &rows {
+            assert!(
+                r.mode == 0 && r.observation.position_m[2] < 0.15 && r.pose_age_s < 1.0,
+                "drone {} not landed: mode {}, z {}, pose age {} s",
+                r.observation.id,
+                r.mode,
+                r.observation.position_m[2],
+                r.pose_age_s
+            );
+        }
+        rows
+    }
+
     /// Asks the commander to stop through the control socket, waits for it and returns the
     /// run report it printed (JSON).
     /// A commander that already ended by itself (a mission that landed) is just waited for.

@@ -10,6 +10,7 @@ use crate::commander::{CommanderControl, EventSink, Snapshot};
 use crate::control::api::{ControlApi, Drones, FlightCommand, PluginRequest};
 use crate::log::event::LogEvent;
 use crate::modes::Mode;
+use coflyers_wire::message::DroneState;
 
 /// How often the runner looks at the status snapshot.
 const POLL: Duration = Duration::from_millis(10);
@@ -154,6 +155,10 @@ impl<'a> MissionRunner<'a> {
         let drones = &step.drones;
         match &step.action {
             Action::Takeoff { height_m } => {
+                // Bridges and their devices may come up after the commander: no takeoff
+                // before every drone of the set has a valid pose.
+                self.wait_for(mission.timeout_s, |s| posed(s, drones))
+                    .map_err(|_| "not every drone has a valid pose".to_string())?;
                 if let Some(h) = height_m {
                     self.control.set_takeoff_height(*h)?;
                 }
@@ -248,6 +253,18 @@ fn selected<'s>(s: &'s Snapshot, drones: &'s Drones) -> impl Iterator<Item = Mod
             Drones::Ids(ids) => ids.contains(&d.id),
         })
         .map(|d| d.mode)
+}
+
+/// Every selected drone has a pose the bridge calls valid.
+fn posed(s: &Snapshot, drones: &Drones) -> bool {
+    let bad = DroneState::FLAG_LOST | DroneState::FLAG_POSE_INVALID;
+    s.drones
+        .iter()
+        .filter(|d| match drones {
+            Drones::All => true,
+            Drones::Ids(ids) => ids.contains(&d.id),
+        })
+        .all(|d| d.pose_age_s.is_finite() && !d.lost && d.bridge_flags & bad == 0)
 }
 
 /// Every selected drone is down (idle) or out of the mission's hands (emergency).
