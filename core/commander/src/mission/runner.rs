@@ -229,15 +229,15 @@ impl<'a> MissionRunner<'a> {
         &self,
         timeout_s: f64,
         done: impl Fn(&Snapshot) -> bool,
-    ) -> Result<Snapshot, Snapshot> {
+    ) -> Result<(), Box<Snapshot>> {
         let start = Instant::now();
         loop {
             let s = self.control.snapshot();
             if done(&s) {
-                return Ok(s);
+                return Ok(());
             }
             if self.stopped() || start.elapsed().as_secs_f64() > timeout_s {
-                return Err(s);
+                return Err(Box::new(s));
             }
             std::thread::sleep(POLL);
         }
