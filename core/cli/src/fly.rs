@@ -10,16 +10,19 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use coflyers_abi::Capacity;
-use coflyers_commander::commander::{Commander, Environment, FleetLink, plugin_capacity};
+use coflyers_commander::commander::{
+    Commander, Environment, EventSink, FleetLink, plugin_capacity,
+};
 use coflyers_commander::config::{CommanderConfig, InitialMode, MissionConfig};
-use coflyers_commander::control::api::PluginRequest;
+use coflyers_commander::control::api::{ControlApi, PluginRequest};
 use coflyers_commander::control::default_socket_path;
 use coflyers_commander::control::server::ControlServer;
 use coflyers_commander::log::file::LogHeader;
 use coflyers_commander::log::writer::FlightLog;
+use coflyers_commander::mission::file::DEFAULT_TIMEOUT_S;
+use coflyers_commander::mission::{Mission, MissionRunner};
 use coflyers_commander::rt::RealtimePolicy;
 use coflyers_commander::slot::PluginFactory;
-use coflyers_sim::map::{Map, generate_shills};
 use coflyers_sim::scenario::{Scenario, load_file};
 use coflyers_sim::world::plugin_values;
 use coflyers_wire::fleet::{FleetFile, open_commander_link};
@@ -27,6 +30,9 @@ use coflyers_wire::link::LinkTiming;
 
 use crate::registry::Choice;
 use crate::{interrupt, sim};
+
+/// How long the control socket stays up after a mission ended, before the process exits.
+const MISSION_END_GRACE: Duration = Duration::from_secs(2);
 
 /// Arguments of `coflyers fly`.
 #[derive(Args)]
@@ -56,9 +62,14 @@ pub struct FlyArgs {
     /// The drones are already airborne: the algorithm flies them from the first pose.
     #[arg(long)]
     pub airborne: bool,
-    /// Unattended flight: take off, fly the algorithm for this long (s), land.
-    #[arg(long, value_name = "S")]
+    /// Unattended flight: take off, fly the algorithm for this long (s), land, then exit 2 s
+    /// later (0 once every drone has landed, 1 naming the drones that did not).
+    #[arg(long, value_name = "S", conflicts_with = "mission")]
     pub mission_s: Option<f64>,
+    /// Unattended flight from a mission file (TOML steps: takeoff, wait, fly, swap, set_params,
+    /// hover, land), then exit as for `--mission-s`.
+    #[arg(long, value_name = "FILE")]
+    pub mission: Option<PathBuf>,
     /// Stop the loop after this long, s.
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
@@ -118,15 +129,10 @@ fn commander_config(args: &FlyArgs) -> Result<CommanderConfig> {
     Ok(config)
 }
 
-/// The map the plugin sees, from the scenario: arena, shills, models.
-pub fn environment(scenario: &Scenario) -> Result<Environment> {
-    let map = Map::from_params(&scenario.map).context("building the scenario's map")?;
-    let shills = generate_shills(&map, &scenario.map.shill);
-    let view = map.env_view(&shills);
-    Environment::new(view.arena)
-        .with_shills(shills)
-        .with_obstacles(map.obstacles.clone(), map.faces.clone())
-        .map_err(|e| anyhow::anyhow!("{e}"))
+/// What the plugin sees besides the drones, built as the simulator builds it: arena, models
+/// (moving ones moved on the loop's clock), terrain, shills and the lidar for `max_agents`.
+pub fn environment(scenario: &Scenario, max_agents: usize) -> Result<Environment> {
+    Environment::from_scenario(scenario, max_agents).context("building the scenario's map")
 }
 
 /// Makes plugin instances for swaps: a built-in name or a library path, with the scenario's
@@ -168,6 +174,15 @@ fn default_log_path() -> PathBuf {
 pub fn run(args: FlyArgs) -> Result<()> {
     interrupt::install();
     let config = commander_config(&args)?;
+    let mission = match (&args.mission, &config.mission) {
+        (Some(path), _) => Some(Mission::load(path).map_err(|e| anyhow::anyhow!("{e}"))?),
+        (None, Some(m)) => Some(Mission::builtin(
+            m.algorithm_s,
+            !m.takeoff,
+            DEFAULT_TIMEOUT_S,
+        )),
+        (None, None) => None,
+    };
     let fleet = FleetFile::load(&args.fleet).map_err(|e| anyhow::anyhow!("{e}"))?;
     let overrides = sim::overrides(&args.set, None)?;
     let scenario = load_file(&args.scenario, &overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -184,7 +199,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
             link,
         });
     }
-    let env = environment(&scenario)?;
+    let n_fleet: usize = fleets.iter().map(|f| f.drones.len()).sum();
+    let env = environment(&scenario, n_fleet)?;
     let capacity = plugin_capacity(&fleets, &env);
     let n_drones: usize = fleets.iter().map(|f| f.drones.len()).sum();
     if n_drones != scenario.number && !args.quiet {
@@ -243,19 +259,17 @@ pub fn run(args: FlyArgs) -> Result<()> {
         writer.set_size_limit(mb.saturating_mul(1_000_000));
     }
 
-    let commander = Commander::new(
-        config.clone(),
-        fleets,
-        env,
-        plugin,
-        label,
-        values,
-        factory,
-        Box::new(producer),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let commander = Commander::builder(config.clone())
+        .fleets(fleets)
+        .environment(env)
+        .plugin(plugin, label, values)
+        .factory(factory)
+        .sink(Box::new(producer))
+        .build()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let control = commander.control();
-    control.set_event_sink(Arc::new(events));
+    let events: Arc<dyn EventSink> = Arc::new(events);
+    control.set_event_sink(events.clone());
     let socket = match &args.socket {
         Some(p) => p.clone(),
         None => default_socket_path(fleet.commander.name.as_deref().unwrap_or("coflyers")),
@@ -286,9 +300,24 @@ pub fn run(args: FlyArgs) -> Result<()> {
             }
         })
     };
+    let runner = mission.map(|m| {
+        let (control, stop) = (control.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let report = MissionRunner::new(&control, Some(events.as_ref()), &stop).run(&m);
+            // The mission is over: after a short grace (so that a watcher polling the control
+            // socket sees the final state), end the loop; the drones are down, or named below.
+            let grace = std::time::Instant::now() + MISSION_END_GRACE;
+            while std::time::Instant::now() < grace && !stop.load(Ordering::Acquire) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let _ = control.shutdown();
+            report
+        })
+    });
     let report = commander.run(stop.clone());
     stop.store(true, Ordering::Release);
     let _ = watcher.join();
+    let mission_report = runner.and_then(|r| r.join().ok());
     server.shutdown();
     let summary = writer.finish().map_err(|e| anyhow::anyhow!("{e}"))?;
     let report = report.map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -313,6 +342,14 @@ pub fn run(args: FlyArgs) -> Result<()> {
         );
     }
     println!("{}", serde_json::to_string(&report)?);
+    if let Some(m) = mission_report {
+        if !m.success() {
+            bail!("{}", m.summary());
+        }
+        if !args.quiet {
+            eprintln!("commander: {}", m.summary());
+        }
+    }
     Ok(())
 }
 

@@ -1,5 +1,6 @@
 //! Per-drone flight modes: what the commander sends a drone when it is not (or no longer) the
-//! algorithm's, how operator commands change the mode, and the optional unattended mission.
+//! algorithm's, and how operator commands change the mode (a mission, [`crate::mission`], issues
+//! the same commands).
 //!
 //! | mode | sends | leaves when |
 //! |---|---|---|
@@ -15,10 +16,10 @@
 //! that turns fresh again, or a bridge failsafe that clears, does not resume the algorithm by
 //! itself.
 
-use coflyers_abi::{ControlMode, UpperCommand};
+use coflyers_abi::{CommandVerdict, ControlMode, UpperCommand};
 use coflyers_wire::message::{CommandKind, DroneState};
 
-use crate::config::{FallbackKind, MissionConfig};
+use crate::config::FallbackKind;
 use crate::control::api::FlightCommand;
 use crate::poses::PoseHealth;
 
@@ -94,61 +95,36 @@ impl Setpoint {
     }
 }
 
-/// Why a plugin's command for a drone cannot be sent.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CommandFault {
-    /// Mode 0: the plugin has no command for this drone (the drone falls back, no revert).
-    NoCommand,
-    /// A mode outside 1..=8.
-    UnknownMode(u32),
-    /// A value the mode uses is NaN or infinite.
-    NonFinite,
-}
-
-impl CommandFault {
-    /// Short description (static, so reporting never allocates).
-    pub const fn message(self) -> &'static str {
-        match self {
-            CommandFault::NoCommand => "plugin gave no command (mode 0)",
-            CommandFault::UnknownMode(_) => "plugin gave an unknown control mode",
-            CommandFault::NonFinite => "plugin gave a NaN or infinite value",
-        }
-    }
-}
+pub use coflyers_abi::CommandFault;
 
 /// Maps a plugin's upper command onto the wire catalogue (modes 2–8 → the same kinds; 5–8 carry
-/// `[x, y, z, yaw]`, `[vx, vy, vz, yaw_rate]`, `[vx, vy, z, yaw_rate]`, `[ax, ay, az, yaw_rate]`).
-pub fn plugin_setpoint(c: &UpperCommand) -> Result<Setpoint, CommandFault> {
+/// `[x, y, z, yaw]`, `[vx, vy, vz, yaw_rate]`, `[vx, vy, z, yaw_rate]`, `[ax, ay, az, yaw_rate]`),
+/// after the one check both hosts apply ([`UpperCommand::validate`]): `Ok(None)` for mode NONE
+/// (no command: the drone falls back, no fault), an error for an unknown mode or a non-finite
+/// value in any row.
+pub fn plugin_setpoint(c: &UpperCommand) -> Result<Option<Setpoint>, CommandFault> {
+    if c.validate()? == CommandVerdict::NoCommand {
+        return Ok(None);
+    }
     let (p, v, a) = (c.position_m, c.velocity_mps, c.acceleration_mps2);
-    let (kind, values, n) = match c.mode {
-        ControlMode::NONE => return Err(CommandFault::NoCommand),
-        ControlMode::ARMING => (CommandKind::ARM, [0.0; 4], 1),
-        ControlMode::TAKEOFF => (CommandKind::TAKEOFF, [p[2], 0.0, 0.0, 0.0], 1),
-        ControlMode::HOVER => (CommandKind::HOVER, [0.0; 4], 1),
-        ControlMode::LAND => (CommandKind::LAND, [p[2].max(0.0), 0.0, 0.0, 0.0], 1),
-        ControlMode::POSITION => (CommandKind::POSITION, [p[0], p[1], p[2], c.yaw_rad], 4),
-        ControlMode::VELOCITY => (
-            CommandKind::VELOCITY,
-            [v[0], v[1], v[2], c.yaw_rate_radps],
-            4,
-        ),
+    let (kind, values) = match c.mode {
+        ControlMode::ARMING => (CommandKind::ARM, [0.0; 4]),
+        ControlMode::TAKEOFF => (CommandKind::TAKEOFF, [p[2], 0.0, 0.0, 0.0]),
+        ControlMode::HOVER => (CommandKind::HOVER, [0.0; 4]),
+        ControlMode::LAND => (CommandKind::LAND, [p[2].max(0.0), 0.0, 0.0, 0.0]),
+        ControlMode::POSITION => (CommandKind::POSITION, [p[0], p[1], p[2], c.yaw_rad]),
+        ControlMode::VELOCITY => (CommandKind::VELOCITY, [v[0], v[1], v[2], c.yaw_rate_radps]),
         ControlMode::VELOCITY_HORIZONTAL => (
             CommandKind::VELOCITY_HORIZONTAL,
             [v[0], v[1], p[2], c.yaw_rate_radps],
-            4,
         ),
         ControlMode::ACCELERATION => (
             CommandKind::ACCELERATION,
             [a[0], a[1], a[2], c.yaw_rate_radps],
-            4,
         ),
         ControlMode(m) => return Err(CommandFault::UnknownMode(m)),
     };
-    if values[..n].iter().all(|x| x.is_finite()) {
-        Ok(Setpoint { kind, values })
-    } else {
-        Err(CommandFault::NonFinite)
-    }
+    Ok(Some(Setpoint { kind, values }))
 }
 
 /// What the modes need from the config.
@@ -163,6 +139,8 @@ pub struct ModeSettings {
 pub struct DroneMode {
     mode: Mode,
     hover_m: [f64; 3],
+    /// Height of the takeoff in progress, m (0: the settings' height).
+    takeoff_m: f64,
 }
 
 fn flying(s: Option<&DroneState>) -> bool {
@@ -181,12 +159,29 @@ impl DroneMode {
         Self {
             mode,
             hover_m: [0.0; 3],
+            takeoff_m: 0.0,
         }
     }
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// After a command put the drone in TakingOff: climb to `height_m` (not the settings').
+    pub fn latch_takeoff_height(&mut self, height_m: f64) {
+        if self.mode == Mode::TakingOff {
+            self.takeoff_m = height_m;
+        }
+    }
+
+    /// The height this drone takes off to, m.
+    pub fn takeoff_height_m(&self, settings: &ModeSettings) -> f64 {
+        if self.takeoff_m > 0.0 {
+            self.takeoff_m
+        } else {
+            settings.takeoff_height_m
+        }
     }
 
     /// Where the drone was when it last started to hover (Hover or Fallback), m.
@@ -249,12 +244,9 @@ impl DroneMode {
         }
         let z = state.map(|s| s.position_m[2]);
         let landed = z.is_some_and(|z| z < LANDED_HEIGHT_M) && !flying(state);
+        let takeoff_m = self.takeoff_height_m(settings);
         match self.mode {
-            Mode::TakingOff
-                if z.is_some_and(|z| {
-                    (z - settings.takeoff_height_m).abs() < TAKEOFF_TOLERANCE_M
-                }) =>
-            {
+            Mode::TakingOff if z.is_some_and(|z| (z - takeoff_m).abs() < TAKEOFF_TOLERANCE_M) => {
                 self.enter(Mode::Hover, state)
             }
             Mode::Landing if landed => self.enter(Mode::Idle, state),
@@ -267,7 +259,7 @@ impl DroneMode {
             Mode::Idle => Setpoint::of(CommandKind::NONE),
             Mode::TakingOff => Setpoint {
                 kind: CommandKind::TAKEOFF,
-                values: [settings.takeoff_height_m, 0.0, 0.0, 0.0],
+                values: [takeoff_m, 0.0, 0.0, 0.0],
             },
             Mode::Hover => Setpoint::of(CommandKind::HOVER),
             Mode::Algorithm => plugin.copied().unwrap_or(Setpoint::of(CommandKind::NONE)),
@@ -277,102 +269,6 @@ impl DroneMode {
                 FallbackKind::Hover => Setpoint::of(CommandKind::HOVER),
                 FallbackKind::Land => Setpoint::of(CommandKind::LAND),
             },
-        }
-    }
-}
-
-/// Where an unattended mission is.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum MissionPhase {
-    /// Nothing issued yet: waiting for a valid pose of every drone (bridges and their
-    /// devices may come up after the commander).
-    Start,
-    /// Takeoff issued; waiting for every drone to reach height.
-    TakingOff,
-    /// The algorithm has flown since `since_s` (loop time).
-    Flying { since_s: f64 },
-    /// Land issued; waiting for every drone to be down.
-    Landing,
-    /// Everyone is down.
-    Done,
-}
-
-/// Take off → algorithm once every drone that took off is at height → land after
-/// `algorithm_s`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mission {
-    config: MissionConfig,
-    phase: MissionPhase,
-}
-
-impl Mission {
-    /// A mission at its start.
-    pub fn new(config: MissionConfig) -> Self {
-        Self {
-            config,
-            phase: MissionPhase::Start,
-        }
-    }
-
-    /// Current phase.
-    pub fn phase(&self) -> MissionPhase {
-        self.phase
-    }
-
-    /// Advances the mission at loop time `time_s`, changing the drones' modes; returns the
-    /// command it issued this tick, if any. `state(i)` is the newest state of drone row `i`.
-    pub fn step(
-        &mut self,
-        time_s: f64,
-        modes: &mut [DroneMode],
-        state: &dyn Fn(usize) -> Option<DroneState>,
-    ) -> Option<FlightCommand> {
-        let issue = |cmd: FlightCommand, only: Option<Mode>, modes: &mut [DroneMode]| {
-            for (i, m) in modes.iter_mut().enumerate() {
-                if only.is_none_or(|o| m.mode() == o) {
-                    m.apply(cmd, state(i).as_ref());
-                }
-            }
-            Some(cmd)
-        };
-        let all_posed = (0..modes.len()).all(|i| {
-            state(i).is_some_and(|s| {
-                s.flags & (DroneState::FLAG_LOST | DroneState::FLAG_POSE_INVALID) == 0
-            })
-        });
-        match self.phase {
-            MissionPhase::Start if !all_posed => None,
-            MissionPhase::Start if self.config.takeoff => {
-                self.phase = MissionPhase::TakingOff;
-                issue(FlightCommand::Takeoff, Some(Mode::Idle), modes)
-            }
-            MissionPhase::Start => {
-                self.phase = MissionPhase::Flying { since_s: time_s };
-                issue(FlightCommand::Algorithm, None, modes)
-            }
-            MissionPhase::TakingOff => {
-                let pending = modes.iter().any(|m| m.mode() == Mode::TakingOff);
-                let ready = modes.iter().any(|m| m.mode() == Mode::Hover);
-                if !pending && ready {
-                    self.phase = MissionPhase::Flying { since_s: time_s };
-                    issue(FlightCommand::Algorithm, Some(Mode::Hover), modes)
-                } else {
-                    None
-                }
-            }
-            MissionPhase::Flying { since_s } if time_s - since_s >= self.config.algorithm_s => {
-                self.phase = MissionPhase::Landing;
-                issue(FlightCommand::Land, None, modes)
-            }
-            MissionPhase::Landing
-                if modes
-                    .iter()
-                    .all(|m| matches!(m.mode(), Mode::Idle | Mode::Emergency)) =>
-            {
-                self.phase = MissionPhase::Done;
-                None
-            }
-            _ => None,
         }
     }
 }
@@ -390,7 +286,7 @@ mod tests {
             yaw_rate_radps: 0.1,
             ..Default::default()
         };
-        let s = plugin_setpoint(&c).unwrap();
+        let s = plugin_setpoint(&c).unwrap().unwrap();
         assert_eq!(s.kind, CommandKind::VELOCITY_HORIZONTAL);
         assert_eq!(s.values, [0.3, -0.2, 0.7, 0.1]);
         let s = plugin_setpoint(&UpperCommand {
@@ -398,6 +294,7 @@ mod tests {
             yaw_rad: 0.5,
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(
             (s.kind, s.values),
@@ -407,6 +304,7 @@ mod tests {
             mode: ControlMode::VELOCITY,
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(s.values, [0.3, -0.2, 9.0, 0.1]);
         let s = plugin_setpoint(&UpperCommand {
@@ -414,6 +312,7 @@ mod tests {
             acceleration_mps2: [1.0, 0.0, -1.0],
             ..c
         })
+        .unwrap()
         .unwrap();
         assert_eq!(
             (s.kind, s.values),
@@ -424,6 +323,7 @@ mod tests {
                 mode: ControlMode::TAKEOFF,
                 ..c
             })
+            .unwrap()
             .unwrap(),
             Setpoint {
                 kind: CommandKind::TAKEOFF,
@@ -436,6 +336,7 @@ mod tests {
                 ..c
             })
             .unwrap()
+            .unwrap()
             .kind,
             CommandKind::HOVER
         );
@@ -444,6 +345,7 @@ mod tests {
                 mode: ControlMode::LAND,
                 ..c
             })
+            .unwrap()
             .unwrap()
             .kind,
             CommandKind::LAND
@@ -460,14 +362,21 @@ mod tests {
                 mode: ControlMode::NONE,
                 ..c
             }),
-            Err(CommandFault::NoCommand)
+            Ok(None)
         );
         let mut nan = c;
         nan.velocity_mps[0] = f64::NAN;
-        assert_eq!(plugin_setpoint(&nan), Err(CommandFault::NonFinite));
-        // An unused row may be anything.
+        assert_eq!(
+            plugin_setpoint(&nan),
+            Err(CommandFault::NonFinite { row: 4 })
+        );
+        // A row the mode does not use must be finite too (the one rule of both hosts,
+        // `UpperCommand::validate`): the simulator has always faulted on it.
         let mut unused = c;
         unused.acceleration_mps2[0] = f64::INFINITY;
-        assert!(plugin_setpoint(&unused).is_ok());
+        assert_eq!(
+            plugin_setpoint(&unused),
+            Err(CommandFault::NonFinite { row: 8 })
+        );
     }
 }

@@ -16,5 +16,6 @@ pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
+pub mod surroundings;
 pub mod unit;
 pub mod world;

@@ -157,6 +157,10 @@ pub struct Flight {
     pub log: PathBuf,
     pub bridges: Vec<Proc>,
     pub commander: Option<Proc>,
+    /// The scenario both sides fly and its `--set` arguments (default: [`scenario`] with
+    /// [`SCENARIO_SET`]).
+    pub scenario: PathBuf,
+    pub scenario_set: Vec<String>,
     tag: String,
 }
 
@@ -201,6 +205,8 @@ impl Flight {
             dir,
             bridges: Vec::new(),
             commander: None,
+            scenario: scenario(),
+            scenario_set: SCENARIO_SET.iter().map(|s| s.to_string()).collect(),
             tag,
         }
     }
@@ -232,10 +238,10 @@ impl Flight {
             "--fleet".into(),
             self.fleet_name(name),
             "--scenario".into(),
-            scenario().display().to_string(),
+            self.scenario.display().to_string(),
             "--quiet".into(),
         ];
-        args.extend(SCENARIO_SET.iter().map(|s| s.to_string()));
+        args.extend(self.scenario_set.iter().cloned());
         args.extend(extra.iter().map(|s| s.to_string()));
         let p = Proc::spawn(&format!("bridge-{name}"), self.dir.path(), &args);
         self.bridges.push(p);
@@ -246,7 +252,7 @@ impl Flight {
         let mut args: Vec<String> = vec![
             "fly".into(),
             self.fleet_file.display().to_string(),
-            scenario().display().to_string(),
+            self.scenario.display().to_string(),
             "--socket".into(),
             self.socket.display().to_string(),
             "--log".into(),
@@ -255,7 +261,7 @@ impl Flight {
             "off".into(),
             "--quiet".into(),
         ];
-        args.extend(SCENARIO_SET.iter().map(|s| s.to_string()));
+        args.extend(self.scenario_set.iter().cloned());
         args.extend(extra.iter().map(|s| s.to_string()));
         self.commander = Some(Proc::spawn("commander", self.dir.path(), &args));
     }
@@ -327,13 +333,53 @@ impl Flight {
         text
     }
 
+    /// The drones' rows of the flight log's last tick (what the commander last saw: after a
+    /// mission, the process has exited and its socket is gone).
+    pub fn final_rows(&self) -> Vec<coflyers_commander::log::record::DroneTick> {
+        let (_, mut reader) = coflyers_commander::log::FlightLogReader::open(&self.log).unwrap();
+        let mut last = Vec::new();
+        while let Some(f) = reader.next_frame().unwrap() {
+            if let coflyers_commander::log::Frame::Tick(rec) = f {
+                last = rec.drones().to_vec();
+            }
+        }
+        last
+    }
+
+    /// Every row of [`Flight::final_rows`] is idle, on the ground, with a fresh pose.
+    pub fn assert_landed(&self) -> Vec<coflyers_commander::log::record::DroneTick> {
+        let rows = self.final_rows();
+        assert!(!rows.is_empty(), "no tick logged");
+        for r in &rows {
+            assert!(
+                r.mode == 0 && r.observation.position_m[2] < 0.15 && r.pose_age_s < 1.0,
+                "drone {} not landed: mode {}, z {}, pose age {} s",
+                r.observation.id,
+                r.mode,
+                r.observation.position_m[2],
+                r.pose_age_s
+            );
+        }
+        rows
+    }
+
     /// Asks the commander to stop through the control socket, waits for it and returns the
     /// run report it printed (JSON).
+    /// A commander that already ended by itself (a mission that landed) is just waited for.
     pub fn shutdown(&mut self) -> serde_json::Value {
-        let mut client = self.client();
-        client.shutdown().unwrap();
+        if self.commander.as_mut().unwrap().running() {
+            let mut client = self.client();
+            // It may end by itself in between (a mission): its exit is checked below.
+            let _ = client.shutdown();
+        }
+        self.finish(Duration::from_secs(30))
+    }
+
+    /// Waits (at most `timeout`) for the commander to exit by itself, asserts exit 0 and returns
+    /// the run report it printed (JSON).
+    pub fn finish(&mut self, timeout: Duration) -> serde_json::Value {
         let c = self.commander.as_mut().unwrap();
-        let status = c.wait(Duration::from_secs(30));
+        let status = c.wait(timeout);
         assert!(status.success(), "commander failed: {status}\n{}", c.log());
         let out = c.output();
         let line = out
