@@ -163,17 +163,16 @@ pub fn run(args: CtlArgs) -> Result<()> {
         .socket
         .clone()
         .unwrap_or_else(|| default_socket_path(&args.name));
-    let mut client = ControlClient::connect(&socket).map_err(|e| {
-        anyhow::anyhow!("{e} (is `coflyers fly` running? it prints its control socket at start)")
-    })?;
+    let mut client = ControlClient::connect(&socket)
+        .context("reaching the commander (is `coflyers fly` running? it prints its control socket at start)")?;
     let flight = |client: &mut ControlClient, c: FlightCommand, d: &Option<String>| -> Result<()> {
         client
             .flight(c, &drones(d)?)
-            .map_err(|e| anyhow::anyhow!("{e}"))
+            .map_err(anyhow::Error::new)
     };
     match &args.op {
         CtlOp::Status => {
-            let s = client.status().map_err(|e| anyhow::anyhow!("{e}"))?;
+            let s = client.status().map_err(anyhow::Error::new)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);
             } else {
@@ -190,20 +189,20 @@ pub fn run(args: CtlArgs) -> Result<()> {
                 params: params(set)?,
                 handover: *handover,
             };
-            let generation = client.swap(&request).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let generation = client.swap(&request).map_err(anyhow::Error::new)?;
             println!("swapped to {plugin}: generation {generation}");
         }
         CtlOp::Set { params: p } => {
             client
                 .set_params(&params(p)?)
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+                .map_err(anyhow::Error::new)?;
         }
         CtlOp::Takeoff { drones } => flight(&mut client, FlightCommand::Takeoff, drones)?,
         CtlOp::Algorithm { drones } => flight(&mut client, FlightCommand::Algorithm, drones)?,
         CtlOp::Hover { drones } => flight(&mut client, FlightCommand::Hover, drones)?,
         CtlOp::Land { drones } => flight(&mut client, FlightCommand::Land, drones)?,
         CtlOp::Emergency { drones } => flight(&mut client, FlightCommand::Emergency, drones)?,
-        CtlOp::Shutdown => client.shutdown().map_err(|e| anyhow::anyhow!("{e}"))?,
+        CtlOp::Shutdown => client.shutdown().map_err(anyhow::Error::new)?,
     }
     Ok(())
 }

@@ -16,6 +16,7 @@ use coflyers_commander::control::api::PluginRequest;
 use coflyers_commander::control::default_socket_path;
 use coflyers_commander::control::server::ControlServer;
 use coflyers_commander::log::file::LogHeader;
+use coflyers_commander::log::identity::{PluginIdentity, names_a_library};
 use coflyers_commander::log::writer::FlightLog;
 use coflyers_commander::rt::RealtimePolicy;
 use coflyers_commander::slot::PluginFactory;
@@ -62,9 +63,13 @@ pub struct FlyArgs {
     /// Stop the loop after this long, s.
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
-    /// Flight log path (default runs/flight-<UTC time>.cflog).
+    /// Flight log path (default runs/flight-<UTC time>.cflog). An existing file is refused
+    /// unless `--force` is given.
     #[arg(long)]
     pub log: Option<PathBuf>,
+    /// Overwrite an existing `--log` file.
+    #[arg(long)]
+    pub force: bool,
     /// Control socket path (default from the fleet file's `[commander] name`).
     #[arg(long)]
     pub socket: Option<PathBuf>,
@@ -76,8 +81,23 @@ pub struct FlyArgs {
     pub quiet: bool,
 }
 
+/// Longest `--duration-s` / `--mission-s` accepted, s (30 days).
+pub const MAX_FLIGHT_S: f64 = 30.0 * 86_400.0;
+
+/// Checks a time span given on the command line: finite, positive, at most [`MAX_FLIGHT_S`].
+fn check_seconds(flag: &str, value: Option<f64>) -> Result<()> {
+    match value {
+        Some(s) if !(s.is_finite() && s > 0.0 && s <= MAX_FLIGHT_S) => bail!(
+            "{flag} {s}: expected a finite number of seconds in (0, {MAX_FLIGHT_S}]"
+        ),
+        _ => Ok(()),
+    }
+}
+
 /// The commander settings: the config file, then the command-line overrides.
 fn commander_config(args: &FlyArgs) -> Result<CommanderConfig> {
+    check_seconds("--duration-s", args.duration_s)?;
+    check_seconds("--mission-s", args.mission_s)?;
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -130,7 +150,7 @@ pub fn environment(scenario: &Scenario) -> Result<Environment> {
 pub fn plugin_factory(scenario: Scenario, capacity: Capacity) -> Arc<PluginFactory> {
     Arc::new(move |req: &PluginRequest| {
         let path = Path::new(&req.plugin);
-        let is_path = req.plugin.ends_with(".so") || req.plugin.contains('/');
+        let is_path = names_a_library(&req.plugin);
         let choice =
             Choice::resolve(&req.plugin, is_path.then_some(path)).map_err(|e| format!("{e:#}"))?;
         let name = choice.name();
@@ -203,7 +223,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
         handover: false,
     };
     let factory = plugin_factory(scenario.clone(), capacity);
-    let (plugin, values, label) = factory(&request).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (mut plugin, values, label) = factory(&request).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let plugin_identity =
+        PluginIdentity::of(&request.plugin, plugin.instance()).map_err(|e| anyhow::anyhow!(e))?;
     let param_names: Vec<String> = plugin_param_names(&request.plugin, args.plugin.as_deref())?;
 
     let log_path = args.log.clone().unwrap_or_else(default_log_path);
@@ -223,6 +245,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         // Resolved (overrides applied), so replay sees exactly what flew.
         scenario_text: scenario.to_toml_string(),
         plugin: label.clone(),
+        plugin_identity,
         plugin_params: values.clone(),
         plugin_param_names: param_names,
         plugin_generation: 1,
@@ -234,7 +257,13 @@ pub fn run(args: FlyArgs) -> Result<()> {
         drone_ids,
     };
     let (producer, events, writer) =
-        FlightLog::create(&log_path, &header, 256).map_err(|e| anyhow::anyhow!("{e}"))?;
+        if args.force {
+            FlightLog::create(&log_path, &header, 256)
+        } else {
+            FlightLog::create_new(&log_path, &header, 256)
+        }
+        .map_err(anyhow::Error::new)
+        .context("the flight log (pass --force to overwrite an existing file)")?;
 
     let commander = Commander::new(
         config.clone(),
@@ -254,7 +283,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         None => default_socket_path(fleet.commander.name.as_deref().unwrap_or("coflyers")),
     };
     let server =
-        ControlServer::bind(&socket, control.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        ControlServer::bind(&socket, control.clone()).map_err(anyhow::Error::new)?;
     if !args.quiet {
         eprintln!(
             "commander: {n_drones} drones in {} fleet(s) at {} Hz; control socket {}; log {}",
@@ -283,7 +312,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     stop.store(true, Ordering::Release);
     let _ = watcher.join();
     server.shutdown();
-    let summary = writer.finish().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let summary = writer.finish().map_err(anyhow::Error::new)?;
     let report = report.map_err(|e| anyhow::anyhow!("{e}"))?;
     if !args.quiet {
         eprintln!(

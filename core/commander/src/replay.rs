@@ -27,12 +27,40 @@ use crate::log::event::LogEvent;
 use crate::log::record::TickRecord;
 #[cfg(doc)]
 use crate::log::{DRONE_NOT_IN_PLUGIN, OBSERVATION_NOT_IN_PLUGIN};
-use crate::log::{FlightLogReader, Frame, LogError, LogHeader, row_in_plugin};
+use crate::log::{FlightLogReader, Frame, LogError, LogHeader, PluginIdentity, row_in_plugin};
 use crate::random::PluginRandom;
+use coflyers_wire::message::MAX_DRONES;
 
-/// Creates a plugin instance: (built-in name or library path, all parameter values, capacity).
-pub type PluginFactory<'a> =
-    dyn FnMut(&str, &[f64], Capacity) -> Result<Box<dyn PluginHandle>, String> + 'a;
+/// Which plugin the log says to create: the request as recorded (a built-in name or the
+/// library path flown, which replay must never load on the log's word) and the identity
+/// recorded at flight time (absent for swaps logged without one).
+#[derive(Clone, Copy, Debug)]
+pub struct PluginSource<'a> {
+    pub plugin: &'a str,
+    pub identity: Option<&'a PluginIdentity>,
+}
+
+/// Creates a plugin instance: (what the log recorded, all parameter values, capacity). The
+/// replayer then checks the instance's name and version against the recorded identity.
+pub type PluginFactory<'a> = dyn FnMut(&PluginSource<'_>, &[f64], Capacity) -> Result<Box<dyn PluginHandle>, String>
+    + 'a;
+
+/// Creates through `factory` and checks the result against the recorded identity.
+fn create_checked(
+    factory: &mut PluginFactory<'_>,
+    source: &PluginSource<'_>,
+    params: &[f64],
+    capacity: Capacity,
+) -> Result<Box<dyn PluginHandle>, String> {
+    let mut handle = factory(source, params, capacity)?;
+    if let Some(identity) = source.identity {
+        identity.check(handle.instance())?;
+    }
+    Ok(handle)
+}
+
+/// Most shill agents a replayed log may ask the plugin to hold.
+pub const MAX_REPLAY_SHILLS: usize = 1 << 16;
 
 /// Most mismatches kept in a report (all are counted).
 pub const MAX_MISMATCHES: usize = 1000;
@@ -91,6 +119,14 @@ pub enum ReplayError {
         what: &'static str,
         message: String,
     },
+    #[error(
+        "the log header asks for a plugin capacity of {max_agents} agents and {max_shills} \
+         shills; replay allows at most {MAX_DRONES} and {MAX_REPLAY_SHILLS}"
+    )]
+    HeaderCapacity {
+        max_agents: usize,
+        max_shills: usize,
+    },
     #[error("tick {tick}: {n} drones exceed the plugin capacity of {capacity}")]
     Capacity {
         tick: u64,
@@ -117,6 +153,7 @@ const ROW_FIELDS: [&str; 12] = [
 
 struct Swap {
     plugin: String,
+    identity: Option<PluginIdentity>,
     params: Vec<f64>,
     handover: bool,
 }
@@ -165,8 +202,18 @@ impl<'a> Replayer<'a> {
             },
             max_shills: header.max_shills,
         };
+        if capacity.max_agents > MAX_DRONES || capacity.max_shills > MAX_REPLAY_SHILLS {
+            return Err(ReplayError::HeaderCapacity {
+                max_agents: capacity.max_agents,
+                max_shills: capacity.max_shills,
+            });
+        }
+        let source = PluginSource {
+            plugin: &header.plugin,
+            identity: Some(&header.plugin_identity),
+        };
         let current =
-            factory(&header.plugin, &header.plugin_params, capacity).map_err(|message| {
+            create_checked(factory, &source, &header.plugin_params, capacity).map_err(|message| {
                 ReplayError::Create {
                     tick: 0,
                     generation: header.plugin_generation,
@@ -184,12 +231,14 @@ impl<'a> Replayer<'a> {
                     plugin,
                     params,
                     handover,
+                    identity,
                     ..
                 } => {
                     swaps.insert(
                         *generation,
                         Swap {
                             plugin: plugin.clone(),
+                            identity: identity.clone(),
                             params: params.clone(),
                             handover: *handover,
                         },
@@ -237,8 +286,12 @@ impl<'a> Replayer<'a> {
         let g = rec.plugin_generation;
         let tick = rec.tick;
         if let Some(swap) = self.swaps.remove(&g) {
-            let mut new =
-                (self.factory)(&swap.plugin, &swap.params, self.capacity).map_err(|message| {
+            let source = PluginSource {
+                plugin: &swap.plugin,
+                identity: swap.identity.as_ref(),
+            };
+            let mut new = create_checked(self.factory, &source, &swap.params, self.capacity)
+                .map_err(|message| {
                     ReplayError::Create {
                         tick,
                         generation: g,

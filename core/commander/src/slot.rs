@@ -19,6 +19,7 @@ use coflyers_abi::host::{PluginHandle, PluginInstance};
 use coflyers_wire::message::MAX_DRONES;
 
 use crate::control::api::{Drones, FlightCommand, PluginRequest};
+use crate::log::PluginIdentity;
 use crate::log::event::LogEvent;
 use crate::rt::queue::{Receiver, Sender, channel};
 
@@ -355,6 +356,7 @@ enum Pending {
     Swap {
         info: PluginInfo,
         plugin: String,
+        identity: PluginIdentity,
     },
     Params {
         values: Vec<f64>,
@@ -494,7 +496,12 @@ impl SwapHandle {
                         tick,
                         handover,
                     } => {
-                        if let Some(Pending::Swap { mut info, plugin }) = c.pending.remove(&id) {
+                        if let Some(Pending::Swap {
+                            mut info,
+                            plugin,
+                            identity,
+                        }) = c.pending.remove(&id)
+                        {
                             info.generation = generation;
                             events.push(LogEvent::PluginSwap {
                                 generation,
@@ -502,6 +509,7 @@ impl SwapHandle {
                                 plugin,
                                 params: info.values.clone(),
                                 handover,
+                                identity: Some(identity),
                             });
                             let old = std::mem::replace(&mut c.current, info);
                             c.previous = Some(old);
@@ -638,6 +646,7 @@ impl SwapHandle {
             ));
         }
         let plugin = request.plugin.clone();
+        let identity = PluginIdentity::of(&plugin, handle.instance())?;
         let handover = request.handover;
         self.enqueue(move |id| {
             (
@@ -646,7 +655,11 @@ impl SwapHandle {
                     handle,
                     handover,
                 },
-                Pending::Swap { info, plugin },
+                Pending::Swap {
+                    info,
+                    plugin,
+                    identity,
+                },
             )
         })
     }

@@ -389,3 +389,167 @@ fn default_socket_path_follows_xdg_runtime_dir() {
         }
     }
 }
+
+fn chown(path: &Path, uid: u32) {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path; lchown does not follow a symlink.
+    assert_eq!(unsafe { libc::lchown(c.as_ptr(), uid, u32::MAX) }, 0);
+}
+
+fn is_root() -> bool {
+    // SAFETY: no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+fn refused(err: ControlError, path: &Path, says: &str) {
+    assert!(matches!(err, ControlError::Unsafe { .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(text.contains(path.to_str().unwrap()), "{text}");
+    assert!(text.contains(says), "{text}");
+}
+
+/// The hijack of issue 16: another user pre-creates the socket directory world-writable (or
+/// owns it) and swaps the socket; both the commander and `ctl` must refuse it.
+#[test]
+fn a_socket_directory_open_to_others_or_not_ours_is_refused_by_server_and_client() {
+    let api: Arc<dyn ControlApi> = Arc::new(Recorder::default());
+    let root = tempfile::tempdir().unwrap();
+
+    // World-writable (what the attacker pre-creates as /tmp/coflyers-<uid>).
+    let open = root.path().join("open");
+    std::fs::create_dir(&open).unwrap();
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let err = ControlServer::bind(&open.join("cmd.sock"), api.clone())
+        .err()
+        .expect("a world-writable directory must be refused");
+    refused(err, &open, "mode 0777");
+    assert!(!open.join("cmd.sock").exists());
+
+    // Group-writable is refused too.
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o770)).unwrap();
+    let err = ControlServer::bind(&open.join("cmd.sock"), api.clone()).err();
+    refused(err.expect("group-writable refused"), &open, "writable by group or others");
+
+    // A symlink in place of the directory.
+    let private = root.path().join("private");
+    std::fs::create_dir(&private).unwrap();
+    let link = root.path().join("link");
+    std::os::unix::fs::symlink(&private, &link).unwrap();
+    let err = ControlServer::bind(&link.join("cmd.sock"), api.clone()).err();
+    refused(err.expect("symlink refused"), &link, "not a directory");
+
+    // The client refuses a socket whose directory became writable by others after binding.
+    let served = root.path().join("served");
+    let path = served.join("cmd.sock");
+    let server = ControlServer::bind(&path, api.clone()).unwrap();
+    assert!(ControlClient::connect(&path).unwrap().status().is_ok());
+    std::fs::set_permissions(&served, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let err = ControlClient::connect(&path).err().expect("client must refuse");
+    refused(err, &served, "mode 0777");
+    drop(server);
+
+    if !is_root() {
+        eprintln!("not root: the ownership cases need chown and are skipped");
+        return;
+    }
+    // A directory owned by another user, even with mode 0700.
+    let theirs = root.path().join("theirs");
+    std::fs::create_dir(&theirs).unwrap();
+    std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o700)).unwrap();
+    chown(&theirs, 65534);
+    let err = ControlServer::bind(&theirs.join("cmd.sock"), api.clone()).err();
+    refused(err.expect("foreign dir refused"), &theirs, "owned by uid 65534");
+
+    // A socket file owned by another user inside our directory is neither used nor removed.
+    let ours = root.path().join("ours");
+    std::fs::create_dir(&ours).unwrap();
+    std::fs::set_permissions(&ours, std::fs::Permissions::from_mode(0o700)).unwrap();
+    let sock = ours.join("cmd.sock");
+    let planted = UnixListener::bind(&sock).unwrap();
+    chown(&sock, 65534);
+    let err = ControlServer::bind(&sock, api.clone()).err();
+    refused(err.expect("foreign socket refused"), &sock, "owned by uid 65534");
+    let err = ControlClient::connect(&sock).err().expect("client refuses it");
+    refused(err, &sock, "owned by uid 65534");
+    assert!(sock.exists());
+    drop(planted);
+}
+
+#[test]
+fn a_missing_socket_directory_is_created_0700() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("a").join("b");
+    let api: Arc<dyn ControlApi> = Arc::new(Recorder::default());
+    let server = ControlServer::bind(&dir.join("cmd.sock"), api).unwrap();
+    for d in [root.path().join("a"), dir.clone()] {
+        let mode = std::fs::metadata(&d).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o700, "{}", d.display());
+    }
+    drop(server);
+}
+
+/// Issue 16 item 5: with the socket file removed mid-flight, shutdown used to wait for ever
+/// on the accept thread (the wake-up connect had nowhere to go).
+#[test]
+fn shutdown_returns_when_the_socket_file_was_removed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _api, server) = serve(dir.path());
+    let mut c = ControlClient::connect(&path).unwrap();
+    assert!(c.status().is_ok());
+    std::fs::remove_file(&path).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        server.shutdown();
+        tx.send(()).unwrap();
+    });
+    // A hang guard, not a speed assertion: shutdown must return at all.
+    rx.recv_timeout(Duration::from_secs(60))
+        .expect("shutdown hung with the socket file gone");
+    assert!(c.status().is_err(), "the open connection was closed");
+}
+
+fn threads() -> usize {
+    std::fs::read_dir("/proc/self/task").unwrap().count()
+}
+
+/// Issue 16 item 12: 200 idle connections used to cost 200 threads.
+#[test]
+fn idle_connections_are_bounded_and_one_more_is_told_why() {
+    use coflyers_commander::control::server::MAX_CLIENTS;
+    let dir = tempfile::tempdir().unwrap();
+    let (path, _api, server) = serve(dir.path());
+    let before = threads();
+    let mut conns: Vec<Raw> = (0..MAX_CLIENTS).map(|_| Raw::connect(&path)).collect();
+    // Each admitted connection answers (so its thread runs).
+    for c in &mut conns {
+        assert!(c.ask(r#"{"op":"status"}"#).ok);
+    }
+    let mut refused_n = 0;
+    for _ in 0..(200 - MAX_CLIENTS) {
+        let mut extra = Raw::connect(&path);
+        let r = extra.response();
+        assert!(!r.ok);
+        assert!(
+            r.error.as_deref().unwrap().contains("too many control connections"),
+            "{r:?}"
+        );
+        refused_n += 1;
+    }
+    assert_eq!(refused_n, 200 - MAX_CLIENTS);
+    assert_eq!(server.open_connections(), MAX_CLIENTS);
+    let grown = threads().saturating_sub(before);
+    assert!(grown <= MAX_CLIENTS, "{grown} threads for {MAX_CLIENTS} clients");
+    // Closing them frees the slots.
+    drop(conns);
+    let mut ok = false;
+    for _ in 0..2000 {
+        let mut c = Raw::connect(&path);
+        if c.ask(r#"{"op":"status"}"#).ok {
+            ok = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(ok, "a slot came free after the clients left");
+}

@@ -11,7 +11,7 @@ use coflyers_commander::control::api::{Drones, FlightCommand};
 use coflyers_commander::log::event::LogEvent;
 use coflyers_commander::log::file::{FRAME_HEADER_BYTES, PREAMBLE_BYTES};
 use coflyers_commander::log::record::TickRecord;
-use coflyers_commander::log::{FlightLog, FlightLogReader, Frame, LogHeader, LogProducer};
+use coflyers_commander::log::{FlightLog, FlightLogReader, Frame, LogError, LogHeader, LogProducer};
 use coflyers_wire::message::CommandKind;
 
 #[global_allocator]
@@ -255,21 +255,86 @@ fn a_torn_tail_ends_the_log_cleanly_at_every_cut() {
     }
 }
 
+/// Reads frames until the end or an error: (good ticks, the error).
+fn read_until_error(path: &Path) -> (u64, Option<LogError>) {
+    let (_, mut r) = FlightLogReader::open(path).unwrap();
+    loop {
+        match r.next_frame() {
+            Ok(Some(_)) => {}
+            Ok(None) => return (r.ticks_read(), None),
+            Err(e) => return (r.ticks_read(), Some(e)),
+        }
+    }
+}
+
+fn expect_corrupt(path: &Path, at: u64, says: &str) {
+    let (ticks, err) = read_until_error(path);
+    match err {
+        Some(LogError::Corrupt { offset, ref message, .. }) => {
+            assert_eq!(offset, at);
+            assert!(message.contains(says), "{message}");
+            let text = err.as_ref().unwrap().to_string();
+            assert!(text.contains(&format!("byte {at}")), "{text}");
+            assert!(text.contains(path.to_str().unwrap()), "{text}");
+        }
+        other => panic!("expected corruption at byte {at}, got {other:?} after {ticks} ticks"),
+    }
+}
+
+/// Issue 16 item 10: a bit flipped in the middle of the log used to read as a clean torn
+/// tail (rc 0, the rest silently dropped).
 #[test]
-fn a_crc_mismatch_stops_reading_at_the_last_good_frame() {
+fn a_crc_mismatch_mid_file_is_corruption_naming_the_offset() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("crc.cflog");
     write_log(&path, 40, &[]);
     let offs = frame_offsets(&path);
-    let mut bytes = std::fs::read(&path).unwrap();
+    let clean = std::fs::read(&path).unwrap();
     // Flip one bit in the payload of frame 20.
-    let at = offs[20] as usize + FRAME_HEADER_BYTES + 3;
-    bytes[at] ^= 0x10;
+    let mut bytes = clean.clone();
+    bytes[offs[20] as usize + FRAME_HEADER_BYTES + 3] ^= 0x10;
+    std::fs::write(&path, &bytes).unwrap();
+    expect_corrupt(&path, offs[20], "fails its CRC");
+    // The same flip in the last frame (it reaches the end of the file) is a torn write.
+    let mut bytes = clean.clone();
+    bytes[offs[39] as usize + FRAME_HEADER_BYTES + 3] ^= 0x10;
     std::fs::write(&path, &bytes).unwrap();
     let (ticks, _, torn, good) = read_all(&path);
-    assert_eq!(ticks, (0..20).collect::<Vec<_>>());
+    assert_eq!(ticks, (0..39).collect::<Vec<_>>());
     assert!(torn);
-    assert_eq!(good, offs[20]);
+    assert_eq!(good, offs[39]);
+}
+
+#[test]
+fn an_impossible_frame_header_is_corruption_but_a_zero_filled_tail_is_torn() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("len.cflog");
+    write_log(&path, 10, &[]);
+    let offs = frame_offsets(&path);
+    let clean = std::fs::read(&path).unwrap();
+    // A huge first frame length: used to be "replayed 0 ticks", rc 0.
+    let mut bytes = clean.clone();
+    let first = offs[0] as usize;
+    bytes[first + 1..first + 5].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    expect_corrupt(&path, offs[0], "exceeds");
+    // An unknown kind in the middle.
+    let mut bytes = clean.clone();
+    bytes[offs[5] as usize] = 7;
+    std::fs::write(&path, &bytes).unwrap();
+    expect_corrupt(&path, offs[5], "unknown frame kind 7");
+    // Zeros after the last whole frame (blocks allocated by a crash) are a torn tail.
+    let mut bytes = clean.clone();
+    bytes.extend(std::iter::repeat_n(0u8, 10_000));
+    std::fs::write(&path, &bytes).unwrap();
+    let (ticks, _, torn, good) = read_all(&path);
+    assert_eq!(ticks.len(), 10);
+    assert!(torn);
+    assert_eq!(good, *offs.last().unwrap());
+    // ... but zeros with something after them are not.
+    bytes.push(1);
+    std::fs::write(&path, &bytes).unwrap();
+    expect_corrupt(&path, *offs.last().unwrap(), "unknown frame kind 0");
 }
 
 #[test]

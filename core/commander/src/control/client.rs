@@ -5,6 +5,7 @@ use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use super::private_dir::{check_private_dir, check_socket_file};
 use super::api::{Drones, FlightCommand, PluginRequest, Status};
 use super::{ControlError, MAX_LINE_BYTES, Request, Response};
 
@@ -20,12 +21,19 @@ pub struct ControlClient {
 }
 
 impl ControlClient {
-    /// Connects to the socket at `path`, with [`DEFAULT_TIMEOUT`] per call.
+    /// Connects to the socket at `path`, with [`DEFAULT_TIMEOUT`] per call. Refuses a socket,
+    /// or a socket directory, that another user owns or can write (it may not lead to our
+    /// commander at all).
     pub fn connect(path: &Path) -> Result<Self, ControlError> {
         let io = |op| {
             let path = path.to_path_buf();
             move |source| ControlError::Io { path, op, source }
         };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            check_private_dir(dir)?;
+        }
+        let meta = std::fs::symlink_metadata(path).map_err(io("connect"))?;
+        check_socket_file(path, &meta)?;
         let stream = UnixStream::connect(path).map_err(io("connect"))?;
         stream
             .set_read_timeout(Some(DEFAULT_TIMEOUT))

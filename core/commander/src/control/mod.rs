@@ -13,6 +13,7 @@
 
 pub mod api;
 pub mod client;
+pub mod private_dir;
 pub mod server;
 
 use std::path::{Path, PathBuf};
@@ -76,7 +77,7 @@ impl Response {
 /// A control-plane failure, naming the socket path.
 #[derive(Debug, thiserror::Error)]
 pub enum ControlError {
-    #[error("{path}: {op}: {source}")]
+    #[error("{path}: {op}")]
     Io {
         path: PathBuf,
         op: &'static str,
@@ -86,6 +87,8 @@ pub enum ControlError {
     InUse { path: PathBuf },
     #[error("{path}: exists and is not a socket; refusing to replace it")]
     NotASocket { path: PathBuf },
+    #[error("{path}: {reason}")]
+    Unsafe { path: PathBuf, reason: String },
     #[error("{path}: bad response: {message}")]
     BadResponse { path: PathBuf, message: String },
     #[error("{path}: the commander closed the connection")]

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::identity::PluginIdentity;
 use crate::control::api::{Drones, FlightCommand};
 
 /// One event. `tick` is the tick at which it took effect in the loop.
@@ -20,6 +21,9 @@ pub enum LogEvent {
         params: Vec<f64>,
         /// The old instance's saved state was handed to the new one.
         handover: bool,
+        /// Name, version and library hash of the new instance.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        identity: Option<PluginIdentity>,
     },
     /// The loop went back to the instance of `to_generation` after a fault; it now runs as
     /// `generation`.

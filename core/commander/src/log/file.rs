@@ -33,12 +33,14 @@ use coflyers_abi::{AgentObservation, UpperCommand};
 use coflyers_wire::message::{DroneCommand, MAX_DRONES};
 use serde::{Deserialize, Serialize};
 
+use super::identity::PluginIdentity;
 use super::record::{DroneTick, TickRecord};
 
 /// File magic.
 pub const MAGIC: [u8; 8] = *b"CFLYLOG\0";
 /// Format version written and accepted.
-pub const FORMAT_VERSION: u32 = 2;
+/// Version 3 added the plugin identities (name, version, library hash) replay checks.
+pub const FORMAT_VERSION: u32 = 3;
 /// Preamble length in bytes.
 pub const PREAMBLE_BYTES: usize = 24;
 /// Frame header length: kind, len, crc.
@@ -91,6 +93,8 @@ pub struct LogHeader {
     pub scenario_text: String,
     /// Initial plugin: built-in name or library path.
     pub plugin: String,
+    /// Initial plugin's name, version and library hash, as flown.
+    pub plugin_identity: PluginIdentity,
     /// Initial plugin's parameter values, declaration order.
     pub plugin_params: Vec<f64>,
     /// Initial plugin's parameter names, declaration order (informational).

@@ -6,6 +6,7 @@
 pub mod event;
 pub mod export;
 pub mod file;
+pub mod identity;
 pub mod reader;
 pub mod record;
 pub mod ring;
@@ -15,6 +16,7 @@ pub mod writer;
 use std::path::PathBuf;
 
 pub use file::LogHeader;
+pub use identity::PluginIdentity;
 pub use reader::{FlightLogReader, Frame};
 pub use ring::{LogConsumer, LogProducer, MAX_RING_SLOTS, log_ring};
 pub use writer::{EventLog, FlightLog, LogSummary, WriterHandle};
@@ -37,7 +39,7 @@ pub fn row_in_plugin(row: &record::DroneTick) -> bool {
 /// A flight-log failure, naming the file.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("{path}: {op}: {source}")]
+    #[error("{path}: {op}")]
     Io {
         path: PathBuf,
         op: &'static str,
@@ -45,7 +47,14 @@ pub enum LogError {
     },
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
-    #[error("{path}: {what} JSON: {source}")]
+    /// A bad frame with more data after it (not a torn tail): nothing after it is trusted.
+    #[error("{path}: byte {offset}: {message}")]
+    Corrupt {
+        path: PathBuf,
+        offset: u64,
+        message: String,
+    },
+    #[error("{path}: {what} JSON")]
     Json {
         path: PathBuf,
         what: &'static str,

@@ -1,8 +1,12 @@
 //! Reads a flight log back: header, then frames one at a time into a reused record.
 //!
-//! A bad magic, version or record layout is an error naming the file. A torn tail (a short
-//! frame or a CRC mismatch after the last good frame, as a crash leaves it) ends the frames
-//! cleanly and is reported by [`FlightLogReader::torn_tail`].
+//! A bad magic, version or record layout is an error naming the file. A torn tail, as a crash
+//! leaves it, ends the frames cleanly and is reported by [`FlightLogReader::torn_tail`]: the
+//! file ends inside the last frame, or the last frame (the one reaching the end of the file)
+//! fails its CRC, or everything from the bad frame to the end is zero bytes (blocks a crash
+//! allocated but never wrote). Any other bad frame — a CRC mismatch, an unknown kind or an
+//! impossible length with more data after it — is corruption: [`LogError::Corrupt`] names
+//! the byte offset, and nothing after it is read.
 
 use std::fs::File;
 use std::io::{BufReader, ErrorKind, Read};
@@ -39,6 +43,8 @@ pub struct FlightLogReader {
     events: u64,
     torn_tail: bool,
     done: bool,
+    /// File length at open.
+    file_len: u64,
 }
 
 /// Outcome of reading exactly `buf.len()` bytes.
@@ -73,7 +79,9 @@ impl FlightLogReader {
             path: path.to_path_buf(),
             message,
         };
-        let mut input = BufReader::with_capacity(1 << 20, File::open(path).map_err(io("open"))?);
+        let file = File::open(path).map_err(io("open"))?;
+        let file_len = file.metadata().map_err(io("stat"))?.len();
+        let mut input = BufReader::with_capacity(1 << 20, file);
         let mut pre = [0u8; PREAMBLE_BYTES];
         if let Fill::Short(n) = fill(&mut input, &mut pre).map_err(io("read preamble"))? {
             return Err(format(format!(
@@ -136,6 +144,7 @@ impl FlightLogReader {
             events: 0,
             torn_tail: false,
             done: false,
+            file_len,
         };
         Ok((header, reader))
     }
@@ -156,8 +165,14 @@ impl FlightLogReader {
         let kind = head[0];
         let len = u32::from_le_bytes([head[1], head[2], head[3], head[4]]);
         let crc = u32::from_le_bytes([head[5], head[6], head[7], head[8]]);
-        if (kind != KIND_TICK && kind != KIND_EVENT) || len as usize > MAX_PAYLOAD_BYTES {
-            return Ok(self.end(true));
+        if kind != KIND_TICK && kind != KIND_EVENT {
+            return self.bad_frame(&head, format!("unknown frame kind {kind}"));
+        }
+        if len as usize > MAX_PAYLOAD_BYTES {
+            return self.bad_frame(
+                &head,
+                format!("frame length {len} exceeds the {MAX_PAYLOAD_BYTES}-byte limit"),
+            );
         }
         let mut payload = std::mem::take(&mut self.payload);
         payload.clear();
@@ -168,7 +183,17 @@ impl FlightLogReader {
             return Ok(self.end(true));
         }
         if frame_crc(kind, len, &self.payload) != crc {
-            return Ok(self.end(true));
+            let end = self.offset + (FRAME_HEADER_BYTES + len as usize) as u64;
+            if end == self.file_len {
+                // The last frame, cut short in content: a torn write.
+                return Ok(self.end(true));
+            }
+            return Err(self.corrupt(format!(
+                "{} frame of {len} bytes fails its CRC and {} more bytes follow it: \
+                 the log is corrupt here, not torn",
+                if kind == KIND_TICK { "tick" } else { "event" },
+                self.file_len - end
+            )));
         }
         let at = self.offset;
         self.offset += (FRAME_HEADER_BYTES + len as usize) as u64;
@@ -197,6 +222,47 @@ impl FlightLogReader {
             op: "read frame",
             source,
         })
+    }
+
+    /// A frame header that cannot be right: a torn tail if the rest of the file is zeros,
+    /// else corruption at this frame.
+    fn bad_frame(
+        &mut self,
+        head: &[u8; FRAME_HEADER_BYTES],
+        what: String,
+    ) -> Result<Option<Frame<'_>>, LogError> {
+        if head.iter().all(|&b| b == 0) && self.rest_is_zero()? {
+            return Ok(self.end(true));
+        }
+        Err(self.corrupt(format!(
+            "{what}, with {} bytes from here to the end of the file: the log is corrupt here, \
+             not torn",
+            self.file_len.saturating_sub(self.offset)
+        )))
+    }
+
+    /// True if every byte left in the input is zero (reads it to the end).
+    fn rest_is_zero(&mut self) -> Result<bool, LogError> {
+        let mut buf = [0u8; 4096];
+        loop {
+            match self.read_exact(&mut buf)? {
+                Fill::Full => {
+                    if buf.iter().any(|&b| b != 0) {
+                        return Ok(false);
+                    }
+                }
+                Fill::Short(n) => return Ok(buf[..n].iter().all(|&b| b == 0)),
+            }
+        }
+    }
+
+    fn corrupt(&mut self, message: String) -> LogError {
+        self.done = true;
+        LogError::Corrupt {
+            path: self.path.clone(),
+            offset: self.offset,
+            message,
+        }
     }
 
     fn end(&mut self, torn: bool) -> Option<Frame<'_>> {

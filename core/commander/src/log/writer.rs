@@ -65,6 +65,9 @@ pub struct WriterHandle {
     thread: Option<JoinHandle<Result<LogSummary, LogError>>>,
 }
 
+/// The three parts [`FlightLog::create`] returns.
+pub type FlightLogParts = (LogProducer, EventLog, WriterHandle);
+
 impl FlightLog {
     /// Creates (truncates) `path`, writes the preamble and `header`, makes a ring of
     /// `ring_slots` records (clamped to 1..=MAX_RING_SLOTS) and starts the writer thread.
@@ -72,7 +75,26 @@ impl FlightLog {
         path: &Path,
         header: &LogHeader,
         ring_slots: usize,
-    ) -> Result<(LogProducer, EventLog, WriterHandle), LogError> {
+    ) -> Result<FlightLogParts, LogError> {
+        Self::open_for_writing(path, header, ring_slots, true)
+    }
+
+    /// As [`FlightLog::create`], but refuses (an `AlreadyExists` I/O error naming the path)
+    /// if `path` exists: a flight never overwrites a file by accident.
+    pub fn create_new(
+        path: &Path,
+        header: &LogHeader,
+        ring_slots: usize,
+    ) -> Result<FlightLogParts, LogError> {
+        Self::open_for_writing(path, header, ring_slots, false)
+    }
+
+    fn open_for_writing(
+        path: &Path,
+        header: &LogHeader,
+        ring_slots: usize,
+        overwrite: bool,
+    ) -> Result<FlightLogParts, LogError> {
         let io = |op: &'static str| {
             let path = path.to_path_buf();
             move |source| LogError::Io { path, op, source }
@@ -86,7 +108,11 @@ impl FlightLog {
             path: path.to_path_buf(),
             message: format!("header JSON of {} bytes is too large", json.len()),
         })?;
-        let file = File::create(path).map_err(io("create"))?;
+        let file = if overwrite {
+            File::create(path).map_err(io("create"))?
+        } else {
+            File::create_new(path).map_err(io("create (refusing to overwrite an existing file)"))?
+        };
         let mut out = BufWriter::with_capacity(1 << 20, file);
         out.write_all(&preamble()).map_err(io("write preamble"))?;
         out.write_all(&json_len.to_le_bytes())
