@@ -163,12 +163,11 @@ pub fn run(args: CtlArgs) -> Result<()> {
         .socket
         .clone()
         .unwrap_or_else(|| default_socket_path(&args.name));
-    let mut client = ControlClient::connect(&socket)
-        .context("reaching the commander (is `coflyers fly` running? it prints its control socket at start)")?;
+    let mut client = ControlClient::connect(&socket).context(
+        "reaching the commander (is `coflyers fly` running? it prints its control socket at start)",
+    )?;
     let flight = |client: &mut ControlClient, c: FlightCommand, d: &Option<String>| -> Result<()> {
-        client
-            .flight(c, &drones(d)?)
-            .map_err(anyhow::Error::new)
+        client.flight(c, &drones(d)?).map_err(anyhow::Error::new)
     };
     match &args.op {
         CtlOp::Status => {
@@ -193,9 +192,7 @@ pub fn run(args: CtlArgs) -> Result<()> {
             println!("swapped to {plugin}: generation {generation}");
         }
         CtlOp::Set { params: p } => {
-            client
-                .set_params(&params(p)?)
-                .map_err(anyhow::Error::new)?;
+            client.set_params(&params(p)?).map_err(anyhow::Error::new)?;
         }
         CtlOp::Takeoff { drones } => flight(&mut client, FlightCommand::Takeoff, drones)?,
         CtlOp::Algorithm { drones } => flight(&mut client, FlightCommand::Algorithm, drones)?,

@@ -87,9 +87,9 @@ pub const MAX_FLIGHT_S: f64 = 30.0 * 86_400.0;
 /// Checks a time span given on the command line: finite, positive, at most [`MAX_FLIGHT_S`].
 fn check_seconds(flag: &str, value: Option<f64>) -> Result<()> {
     match value {
-        Some(s) if !(s.is_finite() && s > 0.0 && s <= MAX_FLIGHT_S) => bail!(
-            "{flag} {s}: expected a finite number of seconds in (0, {MAX_FLIGHT_S}]"
-        ),
+        Some(s) if !(s.is_finite() && s > 0.0 && s <= MAX_FLIGHT_S) => {
+            bail!("{flag} {s}: expected a finite number of seconds in (0, {MAX_FLIGHT_S}]")
+        }
         _ => Ok(()),
     }
 }
@@ -256,14 +256,13 @@ pub fn run(args: FlyArgs) -> Result<()> {
         period_s: config.period_s(),
         drone_ids,
     };
-    let (producer, events, writer) =
-        if args.force {
-            FlightLog::create(&log_path, &header, 256)
-        } else {
-            FlightLog::create_new(&log_path, &header, 256)
-        }
-        .map_err(anyhow::Error::new)
-        .context("the flight log (pass --force to overwrite an existing file)")?;
+    let (producer, events, writer) = if args.force {
+        FlightLog::create(&log_path, &header, 256)
+    } else {
+        FlightLog::create_new(&log_path, &header, 256)
+    }
+    .map_err(anyhow::Error::new)
+    .context("the flight log (pass --force to overwrite an existing file)")?;
 
     let commander = Commander::new(
         config.clone(),
@@ -282,8 +281,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         Some(p) => p.clone(),
         None => default_socket_path(fleet.commander.name.as_deref().unwrap_or("coflyers")),
     };
-    let server =
-        ControlServer::bind(&socket, control.clone()).map_err(anyhow::Error::new)?;
+    let server = ControlServer::bind(&socket, control.clone()).map_err(anyhow::Error::new)?;
     if !args.quiet {
         eprintln!(
             "commander: {n_drones} drones in {} fleet(s) at {} Hz; control socket {}; log {}",

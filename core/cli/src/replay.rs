@@ -110,8 +110,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     if args.no_replay {
         return Ok(());
     }
-    let (header, _) =
-        FlightLogReader::read_events(&args.log).map_err(anyhow::Error::new)?;
+    let (header, _) = FlightLogReader::read_events(&args.log).map_err(anyhow::Error::new)?;
     let label = (!header.scenario_path.is_empty()).then(|| Path::new(&header.scenario_path));
     let scenario = load_str(&header.scenario_text, label, &[])
         .map_err(|e| anyhow::anyhow!("the log's scenario: {e}"))?;
@@ -119,8 +118,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     let view = env.view();
     let libraries = Libraries::hash(&args.plugins)?;
     let mut factory = |s: &PluginSource<'_>, v: &[f64], c: Capacity| libraries.create(s, v, c);
-    let report =
-        replay(&args.log, &view, &mut factory, None).map_err(anyhow::Error::new)?;
+    let report = replay(&args.log, &view, &mut factory, None).map_err(anyhow::Error::new)?;
     println!(
         "replayed {} ticks ({} with the plugin): {} mismatches{}",
         report.ticks,

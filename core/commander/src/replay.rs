@@ -42,8 +42,8 @@ pub struct PluginSource<'a> {
 
 /// Creates a plugin instance: (what the log recorded, all parameter values, capacity). The
 /// replayer then checks the instance's name and version against the recorded identity.
-pub type PluginFactory<'a> = dyn FnMut(&PluginSource<'_>, &[f64], Capacity) -> Result<Box<dyn PluginHandle>, String>
-    + 'a;
+pub type PluginFactory<'a> =
+    dyn FnMut(&PluginSource<'_>, &[f64], Capacity) -> Result<Box<dyn PluginHandle>, String> + 'a;
 
 /// Creates through `factory` and checks the result against the recorded identity.
 fn create_checked(
@@ -212,15 +212,14 @@ impl<'a> Replayer<'a> {
             plugin: &header.plugin,
             identity: Some(&header.plugin_identity),
         };
-        let current =
-            create_checked(factory, &source, &header.plugin_params, capacity).map_err(|message| {
-                ReplayError::Create {
-                    tick: 0,
-                    generation: header.plugin_generation,
-                    plugin: header.plugin.clone(),
-                    message,
-                }
-            })?;
+        let current = create_checked(factory, &source, &header.plugin_params, capacity).map_err(
+            |message| ReplayError::Create {
+                tick: 0,
+                generation: header.plugin_generation,
+                plugin: header.plugin.clone(),
+                message,
+            },
+        )?;
         let mut swaps = HashMap::new();
         let mut reverts = HashMap::new();
         let mut params = Vec::new();
@@ -291,13 +290,11 @@ impl<'a> Replayer<'a> {
                 identity: swap.identity.as_ref(),
             };
             let mut new = create_checked(self.factory, &source, &swap.params, self.capacity)
-                .map_err(|message| {
-                    ReplayError::Create {
-                        tick,
-                        generation: g,
-                        plugin: swap.plugin.clone(),
-                        message,
-                    }
+                .map_err(|message| ReplayError::Create {
+                    tick,
+                    generation: g,
+                    plugin: swap.plugin.clone(),
+                    message,
                 })?;
             if swap.handover {
                 let plugin_err = |what, e: coflyers_abi::host::HostError| ReplayError::Plugin {

@@ -429,7 +429,11 @@ fn a_socket_directory_open_to_others_or_not_ours_is_refused_by_server_and_client
     // Group-writable is refused too.
     std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o770)).unwrap();
     let err = ControlServer::bind(&open.join("cmd.sock"), api.clone()).err();
-    refused(err.expect("group-writable refused"), &open, "writable by group or others");
+    refused(
+        err.expect("group-writable refused"),
+        &open,
+        "writable by group or others",
+    );
 
     // A symlink in place of the directory.
     let private = root.path().join("private");
@@ -445,7 +449,9 @@ fn a_socket_directory_open_to_others_or_not_ours_is_refused_by_server_and_client
     let server = ControlServer::bind(&path, api.clone()).unwrap();
     assert!(ControlClient::connect(&path).unwrap().status().is_ok());
     std::fs::set_permissions(&served, std::fs::Permissions::from_mode(0o777)).unwrap();
-    let err = ControlClient::connect(&path).err().expect("client must refuse");
+    let err = ControlClient::connect(&path)
+        .err()
+        .expect("client must refuse");
     refused(err, &served, "mode 0777");
     drop(server);
 
@@ -459,7 +465,11 @@ fn a_socket_directory_open_to_others_or_not_ours_is_refused_by_server_and_client
     std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o700)).unwrap();
     chown(&theirs, 65534);
     let err = ControlServer::bind(&theirs.join("cmd.sock"), api.clone()).err();
-    refused(err.expect("foreign dir refused"), &theirs, "owned by uid 65534");
+    refused(
+        err.expect("foreign dir refused"),
+        &theirs,
+        "owned by uid 65534",
+    );
 
     // A socket file owned by another user inside our directory is neither used nor removed.
     let ours = root.path().join("ours");
@@ -469,8 +479,14 @@ fn a_socket_directory_open_to_others_or_not_ours_is_refused_by_server_and_client
     let planted = UnixListener::bind(&sock).unwrap();
     chown(&sock, 65534);
     let err = ControlServer::bind(&sock, api.clone()).err();
-    refused(err.expect("foreign socket refused"), &sock, "owned by uid 65534");
-    let err = ControlClient::connect(&sock).err().expect("client refuses it");
+    refused(
+        err.expect("foreign socket refused"),
+        &sock,
+        "owned by uid 65534",
+    );
+    let err = ControlClient::connect(&sock)
+        .err()
+        .expect("client refuses it");
     refused(err, &sock, "owned by uid 65534");
     assert!(sock.exists());
     drop(planted);
@@ -531,7 +547,10 @@ fn idle_connections_are_bounded_and_one_more_is_told_why() {
         let r = extra.response();
         assert!(!r.ok);
         assert!(
-            r.error.as_deref().unwrap().contains("too many control connections"),
+            r.error
+                .as_deref()
+                .unwrap()
+                .contains("too many control connections"),
             "{r:?}"
         );
         refused_n += 1;
@@ -539,7 +558,10 @@ fn idle_connections_are_bounded_and_one_more_is_told_why() {
     assert_eq!(refused_n, 200 - MAX_CLIENTS);
     assert_eq!(server.open_connections(), MAX_CLIENTS);
     let grown = threads().saturating_sub(before);
-    assert!(grown <= MAX_CLIENTS, "{grown} threads for {MAX_CLIENTS} clients");
+    assert!(
+        grown <= MAX_CLIENTS,
+        "{grown} threads for {MAX_CLIENTS} clients"
+    );
     // Closing them frees the slots.
     drop(conns);
     let mut ok = false;

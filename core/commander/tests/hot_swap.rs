@@ -205,8 +205,14 @@ fn vasarhelyi_template_vasarhelyi_while_ticking() {
                 plugin,
                 params,
                 handover,
+                identity,
             } => {
                 assert!(!handover);
+                // A built-in: its name and version are recorded, no library hash.
+                let identity = identity.expect("a swap records the plugin's identity");
+                assert_eq!(identity.name, plugin);
+                assert!(!identity.version.is_empty());
+                assert_eq!(identity.library_sha256, None);
                 if plugin == "template" {
                     assert_eq!(params[0], 0.4);
                 }

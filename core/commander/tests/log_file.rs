@@ -11,7 +11,9 @@ use coflyers_commander::control::api::{Drones, FlightCommand};
 use coflyers_commander::log::event::LogEvent;
 use coflyers_commander::log::file::{FRAME_HEADER_BYTES, PREAMBLE_BYTES};
 use coflyers_commander::log::record::TickRecord;
-use coflyers_commander::log::{FlightLog, FlightLogReader, Frame, LogError, LogHeader, LogProducer};
+use coflyers_commander::log::{
+    FlightLog, FlightLogReader, Frame, LogError, LogHeader, LogProducer, PluginIdentity,
+};
 use coflyers_wire::message::CommandKind;
 
 #[global_allocator]
@@ -25,6 +27,11 @@ fn header() -> LogHeader {
         scenario_path: "configs/x.toml".into(),
         scenario_text: "[scenario]\nname = \"x\"\n".into(),
         plugin: "vasarhelyi".into(),
+        plugin_identity: PluginIdentity {
+            name: "vasarhelyi".into(),
+            version: "0.1.0".into(),
+            library_sha256: None,
+        },
         plugin_params: vec![1.0, 2.5],
         plugin_param_names: vec!["a".into(), "b".into()],
         plugin_generation: 0,
@@ -121,6 +128,11 @@ fn sample_events() -> Vec<LogEvent> {
             plugin: "template".into(),
             params: vec![0.1, 1.0],
             handover: false,
+            identity: Some(PluginIdentity {
+                name: "template".into(),
+                version: "0.1.0".into(),
+                library_sha256: Some("ab".repeat(32)),
+            }),
         },
         LogEvent::Control {
             tick: 150,
@@ -270,7 +282,11 @@ fn read_until_error(path: &Path) -> (u64, Option<LogError>) {
 fn expect_corrupt(path: &Path, at: u64, says: &str) {
     let (ticks, err) = read_until_error(path);
     match err {
-        Some(LogError::Corrupt { offset, ref message, .. }) => {
+        Some(LogError::Corrupt {
+            offset,
+            ref message,
+            ..
+        }) => {
             assert_eq!(offset, at);
             assert!(message.contains(says), "{message}");
             let text = err.as_ref().unwrap().to_string();

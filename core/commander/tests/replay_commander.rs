@@ -17,8 +17,10 @@ use coflyers_commander::config::{CommanderConfig, InitialMode};
 use coflyers_commander::control::api::{ControlApi, PluginRequest};
 use coflyers_commander::log::event::LogEvent;
 use coflyers_commander::log::record::TickRecord;
-use coflyers_commander::log::{FlightLog, FlightLogReader, Frame, LogHeader, row_in_plugin};
-use coflyers_commander::replay::replay;
+use coflyers_commander::log::{
+    FlightLog, FlightLogReader, Frame, LogHeader, PluginIdentity, row_in_plugin,
+};
+use coflyers_commander::replay::{PluginSource, replay};
 use coflyers_commander::rt::RealtimePolicy;
 use coflyers_host::Plugin;
 use support::*;
@@ -100,10 +102,11 @@ fn request(plugin: &str, p: &[(&str, f64)], handover: bool) -> PluginRequest {
 }
 
 fn replay_factory(
-    name: &str,
+    src: &PluginSource<'_>,
     values: &[f64],
     cap: Capacity,
 ) -> Result<Box<dyn PluginHandle>, String> {
+    let name = src.plugin;
     let vt = vtable_of(name).ok_or_else(|| format!("unknown plugin {name}"))?;
     Plugin::from_static(vt, values, cap)
         .map(|p| Box::new(p) as Box<dyn PluginHandle>)
@@ -127,6 +130,7 @@ fn the_commanders_log_replays_bit_for_bit() {
     let initial = values(vtable_of("vasarhelyi").unwrap(), &[]).unwrap();
     let header = LogHeader {
         plugin: "vasarhelyi".into(),
+        plugin_identity: PluginIdentity::builtin(vtable_of("vasarhelyi").unwrap()),
         plugin_params: initial,
         plugin_generation: 1,
         max_agents: N as usize,

@@ -18,9 +18,10 @@ use coflyers_commander::log::file::{FRAME_HEADER_BYTES, ROW_BYTES, TICK_FIXED_BY
 use coflyers_commander::log::record::{DroneTick, TickRecord};
 use coflyers_commander::log::{
     DRONE_NOT_IN_PLUGIN, FlightLog, FlightLogReader, LogHeader, OBSERVATION_NOT_IN_PLUGIN,
+    PluginIdentity,
 };
 use coflyers_commander::random::PluginRandom;
-use coflyers_commander::replay::{ReplayReport, replay};
+use coflyers_commander::replay::{PluginSource, ReplayReport, replay};
 use coflyers_host::Plugin;
 
 const N: usize = 12;
@@ -71,7 +72,15 @@ fn vtable_of(name: &str) -> Option<&'static PluginVTable> {
     }
 }
 
-fn make(name: &str, params: &[f64], cap: Capacity) -> Result<Box<dyn PluginHandle>, String> {
+fn make(
+    src: &PluginSource<'_>,
+    params: &[f64],
+    cap: Capacity,
+) -> Result<Box<dyn PluginHandle>, String> {
+    make_named(src.plugin, params, cap)
+}
+
+fn make_named(name: &str, params: &[f64], cap: Capacity) -> Result<Box<dyn PluginHandle>, String> {
     let vt = vtable_of(name).ok_or_else(|| format!("unknown plugin {name}"))?;
     Plugin::from_static(vt, params, cap)
         .map(|p| Box::new(p) as Box<dyn PluginHandle>)
@@ -97,6 +106,7 @@ fn header() -> LogHeader {
     LogHeader {
         created_ns: 1,
         plugin: "vasarhelyi".into(),
+        plugin_identity: PluginIdentity::builtin(vasarhelyi::vtable()),
         plugin_params: vasarhelyi_defaults(),
         plugin_generation: 1,
         max_agents: N,
@@ -122,10 +132,14 @@ fn excluded(t: u64, drone: usize) -> Option<bool> {
 
 /// Flies the synthetic mission and writes its log to `path`. Returns the random words drawn.
 fn fly(path: &Path) -> u64 {
+    fly_with(path, &header())
+}
+
+fn fly_with(path: &Path, header: &LogHeader) -> u64 {
     let env = env();
-    let (mut producer, events, writer) = FlightLog::create(path, &header(), 32).unwrap();
-    let mut gen1 = make("vasarhelyi", &vasarhelyi_defaults(), capacity()).unwrap();
-    let mut gen2 = make("template", &[0.5, 1.2], capacity()).unwrap();
+    let (mut producer, events, writer) = FlightLog::create(path, header, 32).unwrap();
+    let mut gen1 = make_named("vasarhelyi", &vasarhelyi_defaults(), capacity()).unwrap();
+    let mut gen2 = make_named("template", &[0.5, 1.2], capacity()).unwrap();
     let mut rng = PluginRandom::new(SEED);
     let mut agents: Vec<AgentObservation> = (0..N)
         .map(|i| AgentObservation {
@@ -162,6 +176,7 @@ fn fly(path: &Path) -> u64 {
                     plugin: "template".into(),
                     params: vec![0.5, 1.2],
                     handover: false,
+                    identity: Some(PluginIdentity::builtin(template::vtable())),
                 },
             ));
         }
@@ -352,4 +367,43 @@ fn one_flipped_command_bit_is_exactly_one_mismatch() {
     assert_eq!(m.logged.to_bits(), corrupted.to_bits());
     assert_eq!(m.replayed.to_bits(), logged.to_bits());
     assert_eq!(report.mismatches, vec![m]);
+}
+
+fn replay_error(header: &LogHeader) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flight.cflog");
+    fly_with(&path, header);
+    let env = env();
+    let mut factory = make;
+    match replay(&path, &env, &mut factory, None) {
+        Ok(r) => panic!("replay must refuse, replayed {} ticks", r.ticks),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// Issue 16 item 2: replay checks the plugin it creates against the identity the log
+/// recorded at flight time.
+#[test]
+fn a_plugin_whose_version_differs_from_the_logged_one_is_refused() {
+    let mut h = header();
+    h.plugin_identity.version = "99.0-not-this-build".into();
+    let e = replay_error(&h);
+    assert!(
+        e.contains("the log recorded plugin `vasarhelyi` version `99.0-not-this-build`"),
+        "{e}"
+    );
+    let mut h = header();
+    h.plugin_identity.name = "template".into();
+    let e = replay_error(&h);
+    assert!(e.contains("this one is `vasarhelyi`"), "{e}");
+}
+
+/// Issue 16 item 8 (replay's part): a header asking for 10^12 agents used to abort on the
+/// allocation; it is an error naming the limit.
+#[test]
+fn a_header_capacity_beyond_the_limit_is_an_error() {
+    let mut h = header();
+    h.max_agents = 1_000_000_000_000;
+    let e = replay_error(&h);
+    assert!(e.contains("capacity of 1000000000000 agents"), "{e}");
 }

@@ -5,8 +5,8 @@ use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use super::private_dir::{check_private_dir, check_socket_file};
 use super::api::{Drones, FlightCommand, PluginRequest, Status};
+use super::private_dir::{check_private_dir, check_socket_file};
 use super::{ControlError, MAX_LINE_BYTES, Request, Response};
 
 /// How long a call waits for its response by default (a swap loads a library first).

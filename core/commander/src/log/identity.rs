@@ -8,7 +8,8 @@
 use std::io::Read;
 use std::path::Path;
 
-use coflyers_abi::host::PluginInstance;
+use coflyers_abi::PluginVTable;
+use coflyers_abi::host::{PluginInstance, plugin_name};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -49,6 +50,16 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
 }
 
 impl PluginIdentity {
+    /// The identity of a built-in (statically linked) plugin.
+    pub fn builtin(vt: &PluginVTable) -> Self {
+        Self {
+            name: plugin_name(vt).to_string(),
+            // SAFETY: a plugin table's strings are 'static in the image that holds it.
+            version: unsafe { vt.version.as_str() }.to_string(),
+            library_sha256: None,
+        }
+    }
+
     /// The identity of `instance`, created for the request `plugin` (a built-in name or a
     /// library path, which is hashed). Fails naming the file if it cannot be read.
     pub fn of(plugin: &str, instance: &PluginInstance) -> Result<Self, String> {
