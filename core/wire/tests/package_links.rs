@@ -432,3 +432,135 @@ fn bridge_rejects_foreign_and_replayed_commands() {
         "{st:?}"
     );
 }
+
+/// The stream of issue 16 item 3: the real bridge link sends states 10 ms apart, the
+/// commander link receives them; an attacker on the peer's address injects raw packages.
+struct Stream {
+    c: CoflyersCommanderLink,
+    b: CoflyersBridgeLink,
+    inj: StdUdp,
+    to: SocketAddr,
+    base_ns: u64,
+    sent: u32,
+    real: u32,
+    forged_seen: u32,
+}
+
+const FORGED_X: f64 = -999.0;
+
+impl Stream {
+    fn new(case: &str) -> Stream {
+        let (c, b, plan) = pair(case, &[0], |_| {});
+        Stream {
+            c,
+            b,
+            inj: StdUdp::bind("127.0.0.1:0").expect("injector"),
+            to: state_addr(plan, 0),
+            base_ns: unix_ns(),
+            sent: 0,
+            real: 0,
+            forged_seen: 0,
+        }
+    }
+
+    fn at(&self, k: u32) -> u64 {
+        self.base_ns + u64::from(k) * 10_000_000
+    }
+
+    fn collect(&mut self, states: Vec<DroneState>) {
+        for s in states {
+            if s.position_m[0] == FORGED_X {
+                self.forged_seen += 1;
+            } else {
+                self.real += 1;
+            }
+        }
+    }
+
+    /// Sends real package `k` (sequence k + 1 on the wire) and waits until it is judged.
+    fn real(&mut self) {
+        let k = self.sent;
+        let now = self.at(k);
+        self.b.send(&[state(0, k, 0.5)], now).expect("send");
+        self.sent += 1;
+        let want = self.c.stats().received + 1;
+        let got = poll_c(&mut self.c, now, |st| st.received >= want);
+        self.collect(got);
+    }
+
+    /// Injects a forged STATE_12 with this sequence and timestamp and waits until judged.
+    fn forge(&mut self, seq: u8, timestamp: f64) {
+        let mut values: Vec<f32> = (0..12).map(|k| k as f32).collect();
+        values[0] = FORGED_X as f32;
+        let p = Package::new(MessageType::STATE_12, seq, 0, &values, timestamp).expect("package");
+        let mut out = [0u8; MAX_DATAGRAM_LEN];
+        let n = encode(&p, &mut out).expect("encode");
+        self.inj.send_to(&out[..n], self.to).unwrap();
+        let want = self.c.stats().received + 1;
+        let now = self.at(self.sent);
+        let got = poll_c(&mut self.c, now, |st| st.received >= want);
+        self.collect(got);
+    }
+
+    fn stamp(&self, k: u32) -> f64 {
+        coflyers_wire::package::convert::epoch_seconds(self.at(k))
+    }
+}
+
+/// A package recorded 180 packages earlier used to be accepted (the pose jumped back) and then
+/// the real stream was dropped as "replayed" for 25 packages.
+#[test]
+fn a_package_replayed_from_180_earlier_is_refused_and_drops_nothing_real() {
+    let mut s = Stream::new("replay_180");
+    for _ in 0..300 {
+        s.real();
+    }
+    for j in 0..5u32 {
+        // Exactly what the bridge sent 180 packages ago: its sequence and its timestamp.
+        let k = s.sent - 180 + j;
+        s.forge((k + 1) as u8, s.stamp(k));
+        s.real();
+    }
+    for _ in 0..100 {
+        s.real();
+    }
+    assert_eq!(s.forged_seen, 0, "a replayed pose reached the commander");
+    assert_eq!(s.real, s.sent, "real packages were dropped: {:?}", s.c.stats());
+    assert_eq!(s.c.stats().replayed, 5);
+}
+
+/// One forged package with sequence +100 used to inject a pose and blank the real stream for
+/// 0.44 s.
+#[test]
+fn one_forged_package_far_ahead_neither_lands_nor_silences_the_real_sender() {
+    let mut s = Stream::new("forged_ahead");
+    for _ in 0..50 {
+        s.real();
+    }
+    let next_seq = (s.sent + 1) as u8;
+    s.forge(next_seq.wrapping_add(100), s.stamp(s.sent));
+    for _ in 0..100 {
+        s.real();
+    }
+    assert_eq!(s.forged_seen, 0);
+    assert_eq!(s.real, s.sent, "{:?}", s.c.stats());
+    assert_eq!(s.c.stats().replayed, 1);
+}
+
+/// A forgery that fits the window (the next sequence, a timestamp far ahead) is accepted —
+/// the link is unauthenticated — but costs the real sender at most RESYNC_PACKAGES − 1.
+#[test]
+fn a_forged_package_inside_the_window_costs_the_real_sender_at_most_the_resync_count() {
+    use coflyers_wire::package::window::RESYNC_PACKAGES;
+    let mut s = Stream::new("forged_inside");
+    for _ in 0..50 {
+        s.real();
+    }
+    s.forge((s.sent + 1) as u8, 1e18);
+    for _ in 0..100 {
+        s.real();
+    }
+    assert_eq!(s.forged_seen, 1);
+    let lost = s.sent - s.real;
+    assert!(lost < RESYNC_PACKAGES, "{lost} real packages dropped");
+}

@@ -4,9 +4,10 @@
 //!
 //! Stricter than the original (spec §7): one non-blocking mio socket per drone and port, drained
 //! to empty every poll; a datagram is accepted only from the drone's configured peer IP, only
-//! with the right type for its port and the drone's system id, and only once (8-bit sequence
-//! window per drone and port, reset after `peer_timeout_s` of silence so a restarted peer is
-//! accepted). Sockets are bound without `SO_REUSEADDR`, so a busy port is an error, not the
+//! with the right type for its port and the drone's system id, and only once (the replay rule
+//! of [`super::window`], per drone and port: a sequence window anchored on the newest accepted
+//! package and its timestamp, resynchronised only on consistent evidence, reset after
+//! `peer_timeout_s` of silence so a restarted peer is accepted). Sockets are bound without `SO_REUSEADDR`, so a busy port is an error, not the
 //! original's silent collision (§7.10). The original has no timestamp unit, so staleness cannot
 //! be judged: `stale` stays 0 and records are stamped with the receive time.
 
@@ -18,6 +19,7 @@ use mio::net::UdpSocket;
 use super::codec::{self, Component, MAX_DATAGRAM_LEN, MessageType, Package};
 use super::convert::{self, AngleUnit, BatteryUnit, Units};
 use super::ports::PortPlan;
+use super::window::{SeqWindow, Verdict};
 use crate::link::{BridgeLink, CommanderLink, LinkError, LinkStats, LinkTiming, PeerStatus};
 use crate::message::{DroneCommand, DroneState, MAX_DRONE_ID, MAX_FLEET_DRONES};
 
@@ -82,31 +84,6 @@ impl CoflyersUdpConfig {
     }
 }
 
-/// 8-bit replay window: accepts `seq` if `(seq − last) mod 256` is in 1..=127, or anything
-/// after `timeout_ns` without an accepted datagram.
-#[derive(Clone, Copy, Debug, Default)]
-struct SeqWindow {
-    last: Option<(u8, u64)>,
-}
-
-impl SeqWindow {
-    fn fresh(&self, seq: u8, now_ns: u64, timeout_ns: u64) -> bool {
-        match self.last {
-            None => true,
-            Some((last, at_ns)) => {
-                if now_ns.saturating_sub(at_ns) > timeout_ns {
-                    return true;
-                }
-                (1..=127).contains(&seq.wrapping_sub(last))
-            }
-        }
-    }
-
-    fn accept(&mut self, seq: u8, now_ns: u64) {
-        self.last = Some((seq, now_ns));
-    }
-}
-
 /// Why a received datagram was dropped, i.e. which counter it goes to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Reject {
@@ -139,7 +116,7 @@ fn screen(
     from: SocketAddr,
     expect: Expect,
     wanted: fn(MessageType) -> bool,
-    window: &SeqWindow,
+    window: &mut SeqWindow,
     clock: (u64, u64),
 ) -> Result<Package, Reject> {
     if from.ip() != expect.peer_ip {
@@ -158,7 +135,7 @@ fn screen(
     if package.system_id != expect.sys {
         return Err(Reject::Foreign);
     }
-    if !window.fresh(package.seq, clock.0, clock.1) {
+    if window.check(package.seq, package.timestamp, clock.0, clock.1) == Verdict::Refused {
         return Err(Reject::Replayed);
     }
     Ok(package)
@@ -385,10 +362,10 @@ impl Common {
                 port.window,
                 (now_ns, self.timeout_ns),
             )
-            .and_then(|p| convert(&p, &self.units).map(|r| (p.seq, r)));
+            .and_then(|p| convert(&p, &self.units).map(|r| (p.seq, p.timestamp, r)));
             match screened {
-                Ok((seq, record)) => {
-                    port.window.accept(seq, now_ns);
+                Ok((seq, timestamp, record)) => {
+                    port.window.accept(seq, timestamp, now_ns);
                     self.last_accept_ns = Some(now_ns);
                     if on(record) {
                         self.stats.accepted += 1;
@@ -770,30 +747,5 @@ impl BridgeLink for CoflyersBridgeLink {
 
     fn peer(&self, now_ns: u64) -> PeerStatus {
         self.common.peer(now_ns)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn window_accepts_forward_and_rejects_back() {
-        let mut w = SeqWindow::default();
-        let t = 1_000;
-        assert!(w.fresh(200, 0, t));
-        w.accept(200, 0);
-        assert!(!w.fresh(200, 1, t));
-        assert!(!w.fresh(199, 1, t));
-        assert!(!w.fresh(200u8.wrapping_add(128), 1, t));
-        assert!(w.fresh(201, 1, t));
-        assert!(w.fresh(200u8.wrapping_add(127), 1, t));
-        // Wraps.
-        w.accept(255, 2);
-        assert!(w.fresh(0, 3, t));
-        assert!(w.fresh(2, 3, t));
-        assert!(!w.fresh(250, 3, t));
-        // A restarted peer after silence.
-        assert!(w.fresh(250, 2 + t + 1, t));
     }
 }

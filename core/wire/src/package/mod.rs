@@ -4,10 +4,13 @@
 //! * [`convert`]: packages to and from [`crate::message`] records, with per-link units.
 //! * [`ports`]: the original's per-drone port formulas with configurable bases.
 //! * [`link`]: [`CoflyersCommanderLink`] and [`CoflyersBridgeLink`] over mio UDP.
+//! * [`window`]: the replay rule (sequence window anchored on the newest accepted package,
+//!   its timestamp, resynchronisation on consistent evidence) and its limits.
 
 pub mod codec;
 pub mod convert;
 pub mod link;
+pub mod window;
 pub mod ports;
 
 pub use codec::{Component, MessageType, Package, PackageError, decode, encode};
