@@ -120,7 +120,7 @@ fn print_status(s: &Status) {
     );
     for f in &s.fleets {
         println!(
-            "fleet {:<12} {:<28} {:<7} sent {} accepted {} rejected {} (malformed {}, forged {}, replayed {}, stale {})",
+            "fleet {:<12} {:<28} {:<7} sent {} accepted {} rejected {} (malformed {}, forged {}, replayed {}, stale {}, invalid {}, foreign {})",
             f.name,
             f.link,
             f.peer,
@@ -130,11 +130,13 @@ fn print_status(s: &Status) {
             f.malformed,
             f.forged,
             f.replayed,
-            f.stale
+            f.stale,
+            f.invalid,
+            f.foreign
         );
     }
     println!(
-        "drone fleet        mode         age_s   lost  x_m      y_m      z_m    battery bridge"
+        "drone fleet        mode         age_s   lost  x_m      y_m      z_m    battery refused bridge"
     );
     for d in &s.drones {
         let age = d.pose_age_s.map_or("-".to_string(), |a| format!("{a:.3}"));
@@ -142,7 +144,7 @@ fn print_status(s: &Status) {
             .battery_frac
             .map_or("-".to_string(), |b| format!("{:.0}%", b * 100.0));
         println!(
-            "{:>5} {:<12} {:<12} {:>7} {:<5} {:>8.2} {:>8.2} {:>6.2} {:>7} {}",
+            "{:>5} {:<12} {:<12} {:>7} {:<5} {:>8.2} {:>8.2} {:>6.2} {:>7} {:>7} {}",
             d.id,
             d.fleet,
             d.mode,
@@ -152,6 +154,7 @@ fn print_status(s: &Status) {
             d.position_m[1],
             d.position_m[2],
             bat,
+            d.rejected_states,
             d.bridge_flags.join(",")
         );
     }

@@ -18,10 +18,16 @@ use coflyers_commander::log::{FlightLogReader, Frame};
 use flight::{Flight, Link, ports, repo};
 
 fn replay_ok(f: &Flight) -> String {
+    replay_ok_with(f, &[])
+}
+
+/// `coflyers replay LOG ARGS`, asserting 0 mismatches.
+fn replay_ok_with(f: &Flight, args: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_coflyers"))
         .current_dir(repo())
         .arg("replay")
         .arg(&f.log)
+        .args(args)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
@@ -148,7 +154,21 @@ fn fault_then_revert(kind: u32) {
     let report = f.shutdown();
     assert!(report["faults"].as_u64().unwrap() >= 1, "{report}");
     assert_eq!(report["reverts"], 1, "{report}");
-    replay_ok(&f);
+    // Replay never loads the library the log names (issue 16 item 2): without it on the
+    // command line replay refuses, naming the library and its recorded hash; with it, it
+    // reproduces every command.
+    let out = Command::new(env!("CARGO_BIN_EXE_coflyers"))
+        .current_dir(repo())
+        .arg("replay")
+        .arg(&f.log)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("pass that file with --plugin"), "{err}");
+    assert!(err.contains("sha256"), "{err}");
+    let lib = faulty_library();
+    replay_ok_with(&f, &["--plugin", lib.to_str().unwrap()]);
 }
 
 #[test]

@@ -372,6 +372,8 @@ pub struct DroneSnap {
     pub stale_ticks: u64,
     /// Largest pose age seen while a pose was known, s.
     pub max_age_s: f64,
+    /// States refused before the plugin (`PoseTable::rejected`).
+    pub rejected_states: u64,
 }
 
 /// One fleet link in a [`Snapshot`].
@@ -512,7 +514,12 @@ impl ControlApi for CommanderControl {
                 .map(|(r, d)| DroneStatus {
                     id: d.id,
                     fleet: self.fleet_names[self.row_fleet[r]].clone(),
-                    mode: d.mode.name().to_string(),
+                    // A drone never heard from flies nothing, whatever its mode says.
+                    mode: if d.pose_age_s.is_finite() {
+                        d.mode.name().to_string()
+                    } else {
+                        "no_pose".to_string()
+                    },
                     pose_age_s: d.pose_age_s.is_finite().then_some(d.pose_age_s),
                     lost: d.lost,
                     position_m: d.position_m,
@@ -520,6 +527,7 @@ impl ControlApi for CommanderControl {
                     bridge_flags: DroneState::flag_names(d.bridge_flags)
                         .map(str::to_string)
                         .collect(),
+                    rejected_states: d.rejected_states,
                 })
                 .collect(),
             fleets: s
@@ -537,6 +545,8 @@ impl ControlApi for CommanderControl {
                     forged: f.stats.forged,
                     replayed: f.stats.replayed,
                     stale: f.stats.stale,
+                    invalid: f.stats.invalid,
+                    foreign: f.stats.foreign,
                 })
                 .collect(),
         }
@@ -1177,6 +1187,7 @@ impl Commander {
                 bridge_flags: st.map_or(0, |s| s.flags),
                 stale_ticks: self.stale_ticks[r],
                 max_age_s: self.max_age_s[r],
+                rejected_states: self.poses.rejected(id),
             };
         }
         for (f, snap) in self.fleets.iter().zip(s.fleets.iter_mut()) {

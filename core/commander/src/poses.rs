@@ -26,15 +26,66 @@ pub struct PoseEntry {
     pub known: bool,
 }
 
+/// Largest |coordinate| of a position accepted, m. Far beyond any arena, small enough that
+/// every plugin's arithmetic (cell grids, squared distances) stays well-behaved: a state
+/// beyond it is a corrupt or hostile value, not a place a drone can be.
+pub const MAX_ABS_POSITION_M: f64 = 1.0e5;
+/// Largest |velocity component| accepted, m/s.
+pub const MAX_ABS_VELOCITY_MPS: f64 = 300.0;
+/// Largest |acceleration component| accepted, m/s².
+pub const MAX_ABS_ACCELERATION_MPS2: f64 = 1000.0;
+/// Largest |attitude angle| accepted, rad (unwrapped yaw may exceed π, not this).
+pub const MAX_ABS_ATTITUDE_RAD: f64 = 1000.0;
+
+/// Why [`PoseTable::update`] refused a state that names a drone of the table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PoseReject {
+    /// A NaN or infinite field.
+    NonFinite,
+    /// Finite but beyond the physical bounds (`MAX_ABS_*`).
+    OutOfBounds,
+    /// A battery fraction outside 0..=1 (NaN, i.e. unknown, is accepted).
+    Battery,
+    /// Older than the state held.
+    OutOfOrder,
+}
+
+/// The check of one state against the physical bounds, before any plugin sees it.
+pub fn check_state(state: &DroneState) -> Result<(), PoseReject> {
+    if !state.is_finite() {
+        return Err(PoseReject::NonFinite);
+    }
+    let within = |v: &[f64; 3], limit: f64| v.iter().all(|x| x.abs() <= limit);
+    if !(within(&state.position_m, MAX_ABS_POSITION_M)
+        && within(&state.velocity_mps, MAX_ABS_VELOCITY_MPS)
+        && within(&state.acceleration_mps2, MAX_ABS_ACCELERATION_MPS2)
+        && within(&state.attitude_rad, MAX_ABS_ATTITUDE_RAD))
+    {
+        return Err(PoseReject::OutOfBounds);
+    }
+    let b = state.battery_frac;
+    if !b.is_nan() && !(0.0..=1.0).contains(&b) {
+        return Err(PoseReject::Battery);
+    }
+    Ok(())
+}
+
 /// Fixed table of `MAX_DRONES` rows; updates never allocate.
 pub struct PoseTable {
     rows: Box<[PoseEntry]>,
+    /// States refused per drone id (non-finite, out of bounds, bad battery, out of order);
+    /// pre-allocated, one per row.
+    rejected: Box<[u64]>,
     /// States dropped because they were older than the one held.
     pub out_of_order: u64,
     /// States naming a drone id outside the table.
     pub out_of_range: u64,
     /// States with a NaN or infinite field (links drop these already).
     pub non_finite: u64,
+    /// Finite states beyond the physical bounds.
+    pub out_of_bounds: u64,
+    /// States with a battery fraction outside 0..=1.
+    pub bad_battery: u64,
 }
 
 impl Default for PoseTable {
@@ -48,31 +99,54 @@ impl PoseTable {
     pub fn new() -> Self {
         Self {
             rows: vec![PoseEntry::default(); MAX_DRONES].into_boxed_slice(),
+            rejected: vec![0; MAX_DRONES].into_boxed_slice(),
             out_of_order: 0,
             out_of_range: 0,
             non_finite: 0,
+            out_of_bounds: 0,
+            bad_battery: 0,
         }
     }
 
-    /// Keeps `state` if it is finite and at least as new (by its stamp) as the one held.
-    /// Returns true if it was kept.
+    /// Keeps `state` if it passes [`check_state`] and is at least as new (by its stamp) as
+    /// the one held. Returns true if it was kept; a refusal is counted, per drone too.
     pub fn update(&mut self, state: &DroneState, now_ns: u64) -> bool {
-        if !state.is_finite() {
-            self.non_finite += 1;
-            return false;
-        }
         let Some(row) = self.rows.get_mut(state.drone as usize) else {
             self.out_of_range += 1;
             return false;
         };
-        if row.known && state.stamp_ns < row.state.stamp_ns {
-            self.out_of_order += 1;
+        let verdict = check_state(state).and_then(|()| {
+            if row.known && state.stamp_ns < row.state.stamp_ns {
+                Err(PoseReject::OutOfOrder)
+            } else {
+                Ok(())
+            }
+        });
+        if let Err(why) = verdict {
+            self.count(state.drone as usize, why);
             return false;
         }
         row.state = *state;
         row.received_ns = now_ns;
         row.known = true;
         true
+    }
+
+    fn count(&mut self, row: usize, why: PoseReject) {
+        match why {
+            PoseReject::NonFinite => self.non_finite += 1,
+            PoseReject::OutOfBounds => self.out_of_bounds += 1,
+            PoseReject::Battery => self.bad_battery += 1,
+            PoseReject::OutOfOrder => self.out_of_order += 1,
+        }
+        if let Some(n) = self.rejected.get_mut(row) {
+            *n += 1;
+        }
+    }
+
+    /// States of `drone` refused so far (0 for an id outside the table).
+    pub fn rejected(&self, drone: u32) -> u64 {
+        self.rejected.get(drone as usize).copied().unwrap_or(0)
     }
 
     /// The row of `drone`, if the id is in range.

@@ -54,6 +54,7 @@ fn status() -> Status {
             position_m: [1.0, 2.0, 0.7],
             battery_frac: None,
             bridge_flags: vec!["flying".into()],
+            rejected_states: 2,
         }],
         fleets: vec![FleetStatus {
             name: "sim".into(),
@@ -66,6 +67,8 @@ fn status() -> Status {
             forged: 0,
             replayed: 0,
             stale: 1,
+            invalid: 0,
+            foreign: 0,
         }],
     }
 }

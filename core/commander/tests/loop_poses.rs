@@ -361,3 +361,85 @@ fn bad_setups_are_refused_naming_the_problem() {
     );
     assert!(try_build(config(), vec![("a", vec![0, 1])], 8).is_none());
 }
+
+/// Issue 16 items 4 and 12: a finite but huge pose (x = 1e21, as a valid-MAC frame or a
+/// CoFlyers package can carry) or an impossible battery never reaches the plugin; it is
+/// refused and counted for that drone, visible in the status; a drone never heard from is
+/// not reported as flying the algorithm.
+#[test]
+fn huge_poses_and_impossible_batteries_are_refused_and_counted_per_drone() {
+    let mut cfg = config();
+    cfg.status_every_ticks = 1;
+    let (mut c, b) = build(
+        cfg,
+        &[("a", vec![0]), ("b", vec![1])],
+        arena(),
+        "faulty",
+        &[],
+        null_sink(),
+    );
+    let mut clock = Clock::new(100.0);
+    let good = DroneState {
+        drone: 0,
+        stamp_ns: clock.unix_ns(),
+        position_m: [1.0, 1.0, 1.0],
+        battery_frac: 0.8,
+        ..Default::default()
+    };
+    b[0].push(good);
+    c.tick(clock.next());
+    let hostile = [
+        DroneState {
+            position_m: [1e21, 1.0, 1.0],
+            ..good
+        },
+        DroneState {
+            velocity_mps: [0.0, -1e9, 0.0],
+            ..good
+        },
+        DroneState {
+            battery_frac: 1e28,
+            ..good
+        },
+        DroneState {
+            battery_frac: -0.5,
+            ..good
+        },
+        DroneState {
+            battery_frac: 1.5,
+            ..good
+        },
+    ];
+    for (k, h) in hostile.iter().enumerate() {
+        b[0].push(DroneState {
+            stamp_ns: good.stamp_ns + 1 + k as u64,
+            ..*h
+        });
+        c.tick(clock.next());
+    }
+    let st = c.control().status();
+    let d0 = &st.drones[0];
+    assert_eq!(
+        d0.position_m,
+        [1.0, 1.0, 1.0],
+        "the huge pose was not taken"
+    );
+    assert_eq!(d0.battery_frac, Some(0.8));
+    assert_eq!(d0.rejected_states, 5);
+    assert_eq!(d0.mode, "algorithm");
+    let d1 = &st.drones[1];
+    assert_eq!(d1.rejected_states, 0, "counted per drone");
+    assert_eq!(d1.pose_age_s, None);
+    assert_eq!(
+        d1.mode, "no_pose",
+        "never heard from: not flying the algorithm"
+    );
+    // A good state after them is taken as usual.
+    b[0].push(DroneState {
+        stamp_ns: good.stamp_ns + 100,
+        position_m: [2.0, 1.0, 1.0],
+        ..good
+    });
+    c.tick(clock.next());
+    assert_eq!(c.control().status().drones[0].position_m, [2.0, 1.0, 1.0]);
+}

@@ -19,7 +19,7 @@ fn key() -> Key {
 }
 
 impl Transport for FramedUdp {
-    const NAME: &'static str = "coflyers-udp";
+    const NAME: &'static str = "udp (authenticated)";
 
     fn pair(
         _case: &str,

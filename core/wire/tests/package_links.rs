@@ -525,7 +525,12 @@ fn a_package_replayed_from_180_earlier_is_refused_and_drops_nothing_real() {
         s.real();
     }
     assert_eq!(s.forged_seen, 0, "a replayed pose reached the commander");
-    assert_eq!(s.real, s.sent, "real packages were dropped: {:?}", s.c.stats());
+    assert_eq!(
+        s.real,
+        s.sent,
+        "real packages were dropped: {:?}",
+        s.c.stats()
+    );
     assert_eq!(s.c.stats().replayed, 5);
 }
 

@@ -231,6 +231,6 @@ fn construction_and_send_errors_name_the_place() {
         .send(&[state(1, 0), state(5, 0)], unix_ns())
         .expect_err("unknown drone");
     assert!(matches!(e, LinkError::UnknownDrone { drone: 5, .. }), "{e}");
-    assert!(e.to_string().contains("coflyers-udp bridge"), "{e}");
+    assert!(e.to_string().contains("udp (authenticated) bridge"), "{e}");
     assert_eq!(b.stats().sent, 0, "nothing sent for a refused batch");
 }

@@ -52,6 +52,10 @@ pub struct DroneStatus {
     /// `coflyers_wire::message::DroneState::FLAG_NAMES`).
     #[serde(default)]
     pub bridge_flags: Vec<String>,
+    /// States of this drone the commander refused before any plugin saw them (non-finite,
+    /// beyond the physical bounds, battery outside 0..=1, out of order).
+    #[serde(default)]
+    pub rejected_states: u64,
 }
 
 /// One fleet's link health.
@@ -68,6 +72,13 @@ pub struct FleetStatus {
     pub forged: u64,
     pub replayed: u64,
     pub stale: u64,
+    /// Well-formed but with values that cannot be right (non-finite, out of range, wrong
+    /// type for the port).
+    #[serde(default)]
+    pub invalid: u64,
+    /// From an address, role or drone the link does not serve.
+    #[serde(default)]
+    pub foreign: u64,
 }
 
 /// A snapshot of the running commander.

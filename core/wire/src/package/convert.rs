@@ -64,21 +64,35 @@ pub enum BatteryUnit {
 }
 
 impl BatteryUnit {
-    /// Wire value to a fraction clamped to 0..1 (NaN for [`BatteryUnit::Ignore`]).
-    pub fn to_frac(self, wire: f64) -> f64 {
+    /// The unit's name, for errors.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fraction => "fraction",
+            Self::Percent => "percent",
+            Self::Volts { .. } => "volts",
+            Self::Ignore => "ignored",
+        }
+    }
+
+    /// Wire value to a fraction (NaN for [`BatteryUnit::Ignore`]), or `None` if it cannot be
+    /// a battery reading: a fraction or percentage outside 0..=100 %, a voltage more than
+    /// half the empty–full span outside it (within that a voltage is clamped: a charged pack
+    /// reads above "full", a loaded one below "empty").
+    pub fn to_frac(self, wire: f64) -> Option<f64> {
         let frac = match self {
             Self::Fraction => wire,
             Self::Percent => wire / 100.0,
             Self::Volts { empty_v, full_v } => {
                 let span = full_v - empty_v;
                 if span.abs() < f64::EPSILON {
-                    return f64::NAN;
+                    return Some(f64::NAN);
                 }
-                (wire - empty_v) / span
+                let frac = (wire - empty_v) / span;
+                return (-0.5..=1.5).contains(&frac).then(|| frac.clamp(0.0, 1.0));
             }
-            Self::Ignore => return f64::NAN,
+            Self::Ignore => return Some(f64::NAN),
         };
-        frac.clamp(0.0, 1.0)
+        (0.0..=1.0).contains(&frac).then_some(frac)
     }
 
     /// A fraction to the wire value, or `None` if nothing should be sent (unknown battery or
@@ -120,6 +134,8 @@ pub enum ConvertError {
     NonFiniteState { drone: u32, index: usize },
     #[error("drone {drone} does not fit the u8 system id")]
     DroneIdTooLarge { drone: u32 },
+    #[error("battery value {value} ({unit}) cannot be a battery reading")]
+    BatteryOutOfRange { value: f64, unit: &'static str },
     #[error("{ty} is not a {expected} package")]
     WrongType {
         ty: &'static str,
@@ -258,7 +274,14 @@ pub fn battery_to_frac(package: &Package, units: &Units) -> Result<f64, ConvertE
             expected: "BATTERY",
         });
     }
-    Ok(units.battery.to_frac(package.payload[0] as f64))
+    let value = package.payload[0] as f64;
+    units
+        .battery
+        .to_frac(value)
+        .ok_or(ConvertError::BatteryOutOfRange {
+            value,
+            unit: units.battery.name(),
+        })
 }
 
 /// A state as a STATE_12 package (system id = drone id).
@@ -458,8 +481,19 @@ mod tests {
         let percent = Units::default();
         let b = Package::new(MessageType::BATTERY, 0, 0, &[87.0], 0.0).unwrap();
         assert_eq!(battery_to_frac(&b, &percent).unwrap(), 0.87);
-        let b = Package::new(MessageType::BATTERY, 0, 0, &[120.0], 0.0).unwrap();
+        // Issue 16 item 12: 150 %, −50 % and 1e30 % used to be clamped; they are refused.
+        for bad in [150.0, -50.0, 1e30] {
+            let b = Package::new(MessageType::BATTERY, 0, 0, &[bad], 0.0).unwrap();
+            let e = battery_to_frac(&b, &percent).expect_err("out of range");
+            assert!(matches!(e, ConvertError::BatteryOutOfRange { .. }), "{e}");
+        }
+        let b = Package::new(MessageType::BATTERY, 0, 0, &[100.0], 0.0).unwrap();
         assert_eq!(battery_to_frac(&b, &percent).unwrap(), 1.0);
+        // A voltage a little above full is clamped, an impossible one refused.
+        let b = Package::new(MessageType::BATTERY, 0, 0, &[16.9], 0.0).unwrap();
+        assert_eq!(battery_to_frac(&b, &units).unwrap(), 1.0);
+        let b = Package::new(MessageType::BATTERY, 0, 0, &[1e30], 0.0).unwrap();
+        assert!(battery_to_frac(&b, &units).is_err());
         let ignore = Units {
             battery: BatteryUnit::Ignore,
             ..Units::default()

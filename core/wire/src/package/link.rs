@@ -533,7 +533,11 @@ impl CommanderLink for CoflyersCommanderLink {
             self.common.drain(
                 battery,
                 now_ns,
-                |p, units| Ok(convert::battery_to_frac(p, units).ok()),
+                |p, units| {
+                    convert::battery_to_frac(p, units)
+                        .map(Some)
+                        .map_err(|_| Reject::Invalid)
+                },
                 |frac| {
                     if let Some(frac) = frac {
                         *battery_frac = frac;

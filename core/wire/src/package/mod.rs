@@ -10,8 +10,8 @@
 pub mod codec;
 pub mod convert;
 pub mod link;
-pub mod window;
 pub mod ports;
+pub mod window;
 
 pub use codec::{Component, MessageType, Package, PackageError, decode, encode};
 pub use convert::{AngleUnit, BatteryUnit, ConvertError, Units};

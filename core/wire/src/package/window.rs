@@ -135,7 +135,12 @@ mod tests {
         assert!(run(&mut w, 200, 10.0, 0));
         assert!(!run(&mut w, 200, 10.0, 1), "duplicate");
         assert!(!run(&mut w, 199, 9.9, 1), "older");
-        assert!(!run(&mut w, 200u8.wrapping_add(FORWARD_WINDOW + 1), 11.0, 1));
+        assert!(!run(
+            &mut w,
+            200u8.wrapping_add(FORWARD_WINDOW + 1),
+            11.0,
+            1
+        ));
         assert!(run(&mut w, 201, 10.1, 1));
         assert!(run(&mut w, 201u8.wrapping_add(FORWARD_WINDOW), 10.2, 2));
         // Wraps.
@@ -183,7 +188,10 @@ mod tests {
             assert!(run(&mut w, k as u8, f64::from(k), 0));
         }
         // Forged: the next sequence, a timestamp far in the future.
-        assert!(run(&mut w, 50, 1e30, 0), "fits the window: accepted (one pose)");
+        assert!(
+            run(&mut w, 50, 1e30, 0),
+            "fits the window: accepted (one pose)"
+        );
         let mut dropped = 0;
         for k in 50..120u32 {
             if !run(&mut w, k as u8, f64::from(k), 0) {

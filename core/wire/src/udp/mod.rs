@@ -114,7 +114,9 @@ impl End {
             .local_addr()
             .map_err(io_error("reading the UDP socket's local address".into()))?;
         let role = if bridge_role { "bridge" } else { "commander" };
-        let describe = format!("coflyers-udp {role} {local} <-> {peer}");
+        // The fleet file's `link = "udp"`: our authenticated framing (not the original,
+        // unauthenticated `coflyers-udp` package).
+        let describe = format!("udp (authenticated) {role} {local} <-> {peer}");
         let mut set = heapless::Vec::new();
         for &d in drones {
             if !set.contains(&d) && set.push(d).is_err() {
