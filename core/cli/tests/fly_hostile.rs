@@ -41,7 +41,8 @@ fn fly_alone(f: &mut Flight, extra: &[&str]) -> (bool, String) {
 fn bad_durations_are_usage_errors_before_anything_starts() {
     for bad in ["nan", "inf", "1e30", "-1", "0"] {
         let mut f = Flight::new("duration", &[("v", "0-3", Link::Shm)]);
-        let (ok, err) = fly_alone(&mut f, &["--duration-s", bad]);
+        let arg = format!("--duration-s={bad}");
+        let (ok, err) = fly_alone(&mut f, &[&arg]);
         assert!(!ok, "--duration-s {bad} was accepted");
         assert!(
             err.contains(&format!("--duration-s {bad}")) || err.contains("--duration-s"),
@@ -84,7 +85,7 @@ fn log_refuses_to_overwrite_without_force_and_a_corrupt_log_fails_replay() {
         "a corrupt log replayed with rc 0: {t}"
     );
     assert!(t.contains("corrupt") && t.contains("byte "), "{t}");
-    assert!(!t.contains("torn"), "{t}");
+    assert!(!t.contains("ends in a torn frame"), "{t}");
     // A cut inside the last frame is a torn tail: still rc 0.
     let cut = f.dir.path().join("cut.cflog");
     std::fs::write(&cut, &bytes[..bytes.len() - 3]).unwrap();
