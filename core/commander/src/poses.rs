@@ -115,13 +115,12 @@ impl PoseTable {
             self.out_of_range += 1;
             return false;
         };
-        let verdict = check_state(state).and_then(|()| {
-            if row.known && state.stamp_ns < row.state.stamp_ns {
-                Err(PoseReject::OutOfOrder)
-            } else {
-                Ok(())
-            }
-        });
+        let order = if row.known && state.stamp_ns < row.state.stamp_ns {
+            Err(PoseReject::OutOfOrder)
+        } else {
+            Ok(())
+        };
+        let verdict = check_state(state).and(order);
         if let Err(why) = verdict {
             self.count(state.drone as usize, why);
             return false;

@@ -45,7 +45,9 @@ impl Mark {
     /// True if `next` may follow this package: 1..=FORWARD_WINDOW ahead, not older.
     fn followed_by(&self, next: Mark) -> bool {
         let ahead = next.seq.wrapping_sub(self.seq);
-        (1..=FORWARD_WINDOW).contains(&ahead) && !(next.timestamp < self.timestamp)
+        // A NaN timestamp compares as "not older": the sequence alone decides.
+        let older = next.timestamp.partial_cmp(&self.timestamp) == Some(std::cmp::Ordering::Less);
+        (1..=FORWARD_WINDOW).contains(&ahead) && !older
     }
 }
 
