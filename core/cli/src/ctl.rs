@@ -120,7 +120,7 @@ fn print_status(s: &Status) {
     );
     for f in &s.fleets {
         println!(
-            "fleet {:<12} {:<28} {:<7} sent {} accepted {} rejected {} (malformed {}, forged {}, replayed {}, stale {})",
+            "fleet {:<12} {:<28} {:<7} sent {} accepted {} rejected {} (malformed {}, forged {}, replayed {}, stale {}, invalid {}, foreign {})",
             f.name,
             f.link,
             f.peer,
@@ -130,11 +130,13 @@ fn print_status(s: &Status) {
             f.malformed,
             f.forged,
             f.replayed,
-            f.stale
+            f.stale,
+            f.invalid,
+            f.foreign
         );
     }
     println!(
-        "drone fleet        mode         age_s   lost  x_m      y_m      z_m    battery bridge"
+        "drone fleet        mode         age_s   lost  x_m      y_m      z_m    battery refused bridge"
     );
     for d in &s.drones {
         let age = d.pose_age_s.map_or("-".to_string(), |a| format!("{a:.3}"));
@@ -142,7 +144,7 @@ fn print_status(s: &Status) {
             .battery_frac
             .map_or("-".to_string(), |b| format!("{:.0}%", b * 100.0));
         println!(
-            "{:>5} {:<12} {:<12} {:>7} {:<5} {:>8.2} {:>8.2} {:>6.2} {:>7} {}",
+            "{:>5} {:<12} {:<12} {:>7} {:<5} {:>8.2} {:>8.2} {:>6.2} {:>7} {:>7} {}",
             d.id,
             d.fleet,
             d.mode,
@@ -152,6 +154,7 @@ fn print_status(s: &Status) {
             d.position_m[1],
             d.position_m[2],
             bat,
+            d.rejected_states,
             d.bridge_flags.join(",")
         );
     }
@@ -163,17 +166,15 @@ pub fn run(args: CtlArgs) -> Result<()> {
         .socket
         .clone()
         .unwrap_or_else(|| default_socket_path(&args.name));
-    let mut client = ControlClient::connect(&socket).map_err(|e| {
-        anyhow::anyhow!("{e} (is `coflyers fly` running? it prints its control socket at start)")
-    })?;
+    let mut client = ControlClient::connect(&socket).context(
+        "reaching the commander (is `coflyers fly` running? it prints its control socket at start)",
+    )?;
     let flight = |client: &mut ControlClient, c: FlightCommand, d: &Option<String>| -> Result<()> {
-        client
-            .flight(c, &drones(d)?)
-            .map_err(|e| anyhow::anyhow!("{e}"))
+        client.flight(c, &drones(d)?).map_err(anyhow::Error::new)
     };
     match &args.op {
         CtlOp::Status => {
-            let s = client.status().map_err(|e| anyhow::anyhow!("{e}"))?;
+            let s = client.status().map_err(anyhow::Error::new)?;
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);
             } else {
@@ -190,20 +191,18 @@ pub fn run(args: CtlArgs) -> Result<()> {
                 params: params(set)?,
                 handover: *handover,
             };
-            let generation = client.swap(&request).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let generation = client.swap(&request).map_err(anyhow::Error::new)?;
             println!("swapped to {plugin}: generation {generation}");
         }
         CtlOp::Set { params: p } => {
-            client
-                .set_params(&params(p)?)
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            client.set_params(&params(p)?).map_err(anyhow::Error::new)?;
         }
         CtlOp::Takeoff { drones } => flight(&mut client, FlightCommand::Takeoff, drones)?,
         CtlOp::Algorithm { drones } => flight(&mut client, FlightCommand::Algorithm, drones)?,
         CtlOp::Hover { drones } => flight(&mut client, FlightCommand::Hover, drones)?,
         CtlOp::Land { drones } => flight(&mut client, FlightCommand::Land, drones)?,
         CtlOp::Emergency { drones } => flight(&mut client, FlightCommand::Emergency, drones)?,
-        CtlOp::Shutdown => client.shutdown().map_err(|e| anyhow::anyhow!("{e}"))?,
+        CtlOp::Shutdown => client.shutdown().map_err(anyhow::Error::new)?,
     }
     Ok(())
 }

@@ -562,6 +562,7 @@ impl Commander {
                 bridge_flags: st.map_or(0, |s| s.flags),
                 stale_ticks: row.stale_ticks,
                 max_age_s: row.max_age_s,
+                rejected_states: self.poses.rejected(row.id),
             };
         }
         for (f, snap) in self.fleets.iter().zip(s.fleets.iter_mut()) {

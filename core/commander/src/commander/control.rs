@@ -152,7 +152,12 @@ impl ControlApi for CommanderControl {
                 .map(|(r, d)| DroneStatus {
                     id: d.id,
                     fleet: self.fleet_names[self.row_fleet[r]].clone(),
-                    mode: d.mode.name().to_string(),
+                    // A drone never heard from flies nothing, whatever its mode says.
+                    mode: if d.pose_age_s.is_finite() {
+                        d.mode.name().to_string()
+                    } else {
+                        "no_pose".to_string()
+                    },
                     pose_age_s: d.pose_age_s.is_finite().then_some(d.pose_age_s),
                     lost: d.lost,
                     position_m: d.position_m,
@@ -160,6 +165,7 @@ impl ControlApi for CommanderControl {
                     bridge_flags: DroneState::flag_names(d.bridge_flags)
                         .map(str::to_string)
                         .collect(),
+                    rejected_states: d.rejected_states,
                 })
                 .collect(),
             fleets: s
@@ -177,6 +183,8 @@ impl ControlApi for CommanderControl {
                     forged: f.stats.forged,
                     replayed: f.stats.replayed,
                     stale: f.stats.stale,
+                    invalid: f.stats.invalid,
+                    foreign: f.stats.foreign,
                 })
                 .collect(),
         }

@@ -70,6 +70,8 @@ pub struct DroneSnap {
     pub stale_ticks: u64,
     /// Largest pose age seen while a pose was known, s.
     pub max_age_s: f64,
+    /// States refused before the plugin (`PoseTable::rejected`).
+    pub rejected_states: u64,
 }
 
 /// One fleet link in a [`Snapshot`].

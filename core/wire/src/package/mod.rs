@@ -4,11 +4,14 @@
 //! * [`convert`]: packages to and from [`crate::message`] records, with per-link units.
 //! * [`ports`]: the original's per-drone port formulas with configurable bases.
 //! * [`link`]: [`CoflyersCommanderLink`] and [`CoflyersBridgeLink`] over mio UDP.
+//! * [`window`]: the replay rule (sequence window anchored on the newest accepted package,
+//!   its timestamp, resynchronisation on consistent evidence) and its limits.
 
 pub mod codec;
 pub mod convert;
 pub mod link;
 pub mod ports;
+pub mod window;
 
 pub use codec::{Component, MessageType, Package, PackageError, decode, encode};
 pub use convert::{AngleUnit, BatteryUnit, ConvertError, Units};
