@@ -124,6 +124,8 @@ pub fn run(args: BatchArgs) -> Result<()> {
     };
     let observer = Bar(bar);
     let eval = |o: &[_], seed| evaluator.evaluate(o, seed);
+    // Ctrl-C / SIGTERM: the running simulations stop within a few steps, the rest at once.
+    crate::interrupt::install();
     let t0 = std::time::Instant::now();
     let result = in_pool(args.threads, || run_batch(&config, &eval, shard, &observer))??;
     let wall = t0.elapsed().as_secs_f64();

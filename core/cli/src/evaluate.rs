@@ -8,9 +8,27 @@ use anyhow::{Context, Result};
 use coflyers_lab::tune::ParamProblem;
 use coflyers_sim::record::Averages;
 use coflyers_sim::scenario::{ConfigError, Override, Scenario, load_str};
+use coflyers_sim::world::World;
 
 use crate::registry::Choice;
 use crate::sim::build_world;
+
+/// Motion steps between two looks at the stop request (Ctrl-C / SIGTERM).
+pub const STOP_CHECK_STEPS: u64 = 1024;
+
+/// Steps `world` to its end; a stop request ends it within [`STOP_CHECK_STEPS`] steps with an
+/// error, so that a batch or a tuning run stops promptly (every later run fails at once).
+pub fn run_interruptible(world: &mut World) -> Result<(), String> {
+    if crate::interrupt::requested() {
+        return Err("interrupted before the run".into());
+    }
+    while world.step().map_err(|e| e.to_string())? {
+        if world.steps_done().is_multiple_of(STOP_CHECK_STEPS) && crate::interrupt::requested() {
+            return Err(format!("interrupted at t = {} s", world.time_s()));
+        }
+    }
+    Ok(())
+}
 
 /// A scenario read once, simulated many times.
 pub struct Evaluator {
@@ -43,7 +61,7 @@ impl Evaluator {
             Choice::resolve(&scenario.swarm_algorithm_type, None).map_err(|e| format!("{e:#}"))?;
         let mut world = build_world(&scenario, &plugin).map_err(|e| format!("{e:#}"))?;
         world.set_record_trajectory(false);
-        world.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+        run_interruptible(&mut world)?;
         Ok(world.averages())
     }
 

@@ -11,6 +11,7 @@ use coflyers_sim::world::World;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cpu_time::thread_cpu_s;
+use crate::evaluate::STOP_CHECK_STEPS;
 use crate::registry::Choice;
 
 /// Arguments of `coflyers sim`.
@@ -96,11 +97,14 @@ fn fly(world: &mut World, bar: &ProgressBar) -> Result<(), RunStop> {
             Ok(false) => break,
             Err(e) => return Err(RunStop::Fault(e)),
         }
-        if world.steps_done().is_multiple_of(upper) {
-            bar.set_position(world.steps_done());
-            if crate::interrupt::requested() {
-                return Err(RunStop::Interrupted(world.time_s()));
-            }
+        let done = world.steps_done();
+        if done.is_multiple_of(upper) {
+            bar.set_position(done);
+        }
+        // Every few steps whatever the run's length (it was every 1/1000 of the run: never,
+        // for a run of 2^64 steps).
+        if done.is_multiple_of(STOP_CHECK_STEPS) && crate::interrupt::requested() {
+            return Err(RunStop::Interrupted(world.time_s()));
         }
     }
     bar.set_position(world.steps_done());
@@ -132,6 +136,9 @@ pub fn run(args: SimArgs) -> Result<()> {
     let scenario = load_file(&args.scenario, &overrides)?;
     let plugin = Choice::resolve(&scenario.swarm_algorithm_type, args.plugin.as_deref())?;
     let mut world = build_world(&scenario, &plugin)?;
+    // The run directory first: an unusable --out is reported before the flight, not after.
+    let dir = coflyers_lab::run_dir::create(&args.out, &scenario.name)
+        .with_context(|| format!("creating a run directory under {}", args.out.display()))?;
     let bar = progress_bar(world.total_steps(), args.quiet);
     let (wall0, cpu0) = (Instant::now(), thread_cpu_s());
     crate::interrupt::install();
@@ -145,8 +152,8 @@ pub fn run(args: SimArgs) -> Result<()> {
     let outcome = fly(&mut world, &bar);
     let (wall_s, cpu_s) = (wall0.elapsed().as_secs_f64(), thread_cpu_s() - cpu0);
     bar.finish_and_clear();
-    let dir = write_outputs(
-        &args.out,
+    write_outputs(
+        &dir,
         &scenario,
         &world,
         &plugin,
@@ -170,18 +177,16 @@ pub fn run(args: SimArgs) -> Result<()> {
     Ok(())
 }
 
-/// Writes the run directory; a failing file is reported but does not stop the others.
+/// Fills the run directory `dir`; a failing file is reported but does not stop the others.
 fn write_outputs(
-    out: &Path,
+    dir: &Path,
     scenario: &Scenario,
     world: &World,
     plugin: &Choice,
     wall_s: f64,
     cpu_s: f64,
     error: Option<&RunStop>,
-) -> Result<PathBuf> {
-    let dir = coflyers_lab::run_dir::create(out, &scenario.name)
-        .with_context(|| format!("creating a run directory under {}", out.display()))?;
+) -> Result<()> {
     std::fs::write(dir.join("scenario.toml"), scenario.to_toml_string())
         .with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
     let averages = world.averages();
@@ -224,7 +229,7 @@ fn write_outputs(
             .insert("error".into(), serde_json::json!(e.to_string()));
     }
     let written = coflyers_lab::write_run(
-        &dir,
+        dir,
         &coflyers_lab::RunRecord {
             scenario: &scenario.name,
             trajectory: world.trajectory(),
@@ -237,5 +242,5 @@ fn write_outputs(
     for e in &written.errors {
         eprintln!("warning: {}: {}", e.path.display(), e.error);
     }
-    Ok(dir)
+    Ok(())
 }

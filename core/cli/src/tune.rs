@@ -97,6 +97,9 @@ pub fn run(args: TuneArgs) -> Result<()> {
         resume: args.resume.is_some(),
         stop_after: args.stop_after,
     };
+    // Ctrl-C / SIGTERM: the running simulations stop within a few steps, the rest at once;
+    // the generations written so far can be resumed.
+    crate::interrupt::install();
     let eval = |o: &[_], seed| evaluator.evaluate(o, seed);
     let outcome = in_pool(args.threads, || {
         tune(&config, &eval, &dir, options, &observer)

@@ -6,32 +6,25 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum LabError {
     /// A file system operation failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Writing a CSV table failed.
-    #[error("{}: CSV: {source}", path.display())]
-    Csv {
-        path: PathBuf,
-        #[source]
-        source: csv::Error,
-    },
+    #[error("{}: CSV: {error}", path.display())]
+    Csv { path: PathBuf, error: csv::Error },
     /// Encoding or decoding JSON failed.
-    #[error("{}: JSON: {source}", path.display())]
+    #[error("{}: JSON: {error}", path.display())]
     Json {
         path: PathBuf,
-        #[source]
-        source: serde_json::Error,
+        error: serde_json::Error,
     },
     /// Writing the MCAP recording failed.
-    #[error("{}: MCAP: {source}", path.display())]
+    #[error("{}: MCAP: {error}", path.display())]
     Mcap {
         path: PathBuf,
-        #[source]
-        source: mcap::McapError,
+        error: mcap::McapError,
     },
     /// No font could be loaded to render plot text.
     #[error(
@@ -51,7 +44,7 @@ impl LabError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 }

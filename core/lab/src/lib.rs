@@ -10,6 +10,7 @@ pub mod batch;
 pub mod bounds;
 pub mod error;
 pub mod foxglove;
+pub mod limits;
 pub mod mcap_writer;
 pub mod metrics_csv;
 pub mod orientation;

@@ -44,11 +44,11 @@ pub fn write(
         write_to(out, trajectory, metrics, scene).map_err(|e| match e {
             WriteError::Mcap(source) => LabError::Mcap {
                 path: path.to_owned(),
-                source,
+                error: source,
             },
             WriteError::Json(source) => LabError::Json {
                 path: path.to_owned(),
-                source,
+                error: source,
             },
         })
     })

@@ -17,7 +17,7 @@ pub fn write(path: &Path, metrics: &MetricSeries) -> Result<(), LabError> {
     atomic::write_atomic(path, |out| {
         write_to(out, metrics).map_err(|source| LabError::Csv {
             path: path.to_owned(),
-            source,
+            error: source,
         })
     })
 }

@@ -88,7 +88,7 @@ impl RunSummary {
     pub fn write(&self, path: &Path) -> Result<(), LabError> {
         let json_err = |source| LabError::Json {
             path: path.to_owned(),
-            source,
+            error: source,
         };
         atomic::write_atomic(path, |out| {
             serde_json::to_writer_pretty(&mut *out, self).map_err(json_err)?;
@@ -101,7 +101,7 @@ impl RunSummary {
         let text = std::fs::read(path).map_err(|e| LabError::io(path, e))?;
         serde_json::from_slice(&text).map_err(|source| LabError::Json {
             path: path.to_owned(),
-            source,
+            error: source,
         })
     }
 }

@@ -36,7 +36,7 @@ pub fn write(path: &Path, trajectory: &Trajectory) -> Result<(), LabError> {
     atomic::write_atomic(path, |out| {
         write_to(out, trajectory).map_err(|source| LabError::Csv {
             path: path.to_owned(),
-            source,
+            error: source,
         })
     })
 }

@@ -25,15 +25,16 @@ pub enum WorldError {
     Config(#[from] ConfigError),
     #[error("{place}: {message}")]
     Invalid { place: String, message: String },
-    #[error("map")]
+    #[error(transparent)]
     Map(#[from] MapError),
     #[error("swarm plugin `{plugin}`: {message}")]
     PluginCreate { plugin: String, message: String },
-    #[error("swarm plugin `{plugin}` at t = {time_s} s: {source}")]
+    /// The message holds the host's error, so it is not a `source` (not repeated in a chain).
+    #[error("swarm plugin `{plugin}` at t = {time_s} s: {error}")]
     PluginStep {
         plugin: String,
         time_s: f64,
-        source: Box<HostError>,
+        error: Box<HostError>,
     },
     /// A command with a NaN/inf row or an unknown mode; the drone was switched to hover.
     #[error(
@@ -47,11 +48,9 @@ pub enum WorldError {
     },
 }
 
-/// Number of whole `dt` steps in `span`, as MATLAB's colon sees it: a quotient that rounding put
-/// just below an integer (relative 1e-12, absolute 1e-9) counts as that integer.
+/// Number of whole `dt` steps in `span` (bounded by the scenario's validation).
 fn floor_steps(span: f64, dt: f64) -> u64 {
-    let q = span / dt;
-    (q * (1.0 + 1e-12) + 1e-9).floor().max(0.0) as u64
+    crate::scenario::whole_steps(span, dt) as u64
 }
 
 /// Plugin parameter values for `scenario.swarm.<name>`, in declaration order; missing ones take
@@ -282,7 +281,7 @@ impl World {
             WorldError::PluginStep {
                 plugin: self.plugin_name.clone(),
                 time_s,
-                source: Box::new(source),
+                error: Box::new(source),
             }
         });
         if fault.is_none() {

@@ -917,3 +917,138 @@ fn the_obstacles_scenario_map_builds_in_the_originals_order() {
         "{mean:?}"
     );
 }
+
+/// A UV sphere of about `2·rings·segments` faces with no vertex shared exactly between two
+/// faces (each face's corners scaled by its own 1 + k·1e-12) and every other face wound
+/// backwards: a triangle soup, one orientation patch per face, as an unwelded export gives.
+fn sphere_soup(rings: usize, segments: usize) -> Vec<Triangle> {
+    use std::f64::consts::PI;
+    let at = |r: usize, s: usize| {
+        let (th, ph) = (
+            PI * r as f64 / rings as f64,
+            2.0 * PI * s as f64 / segments as f64,
+        );
+        [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]
+    };
+    let mut tris = Vec::new();
+    for r in 0..rings {
+        for s in 0..segments {
+            let (a, b) = (at(r, s), at(r, s + 1));
+            let (c, d) = (at(r + 1, s), at(r + 1, s + 1));
+            if r > 0 {
+                tris.push([a, c, b]);
+            }
+            if r + 1 < rings {
+                tris.push([b, c, d]);
+            }
+        }
+    }
+    for (k, t) in tris.iter_mut().enumerate() {
+        let f = 1.0 + (k % 97 + 1) as f64 * 1e-12;
+        *t = t.map(|v| v.map(|x| x * f));
+        if k % 2 == 1 {
+            t.swap(1, 2);
+        }
+    }
+    tris
+}
+
+/// The placed faces of `tris` as one model of a map without walls or shills.
+fn soup_map(tris: &[Triangle], dir: &Path) -> Map {
+    let path = dir.join("soup.stl");
+    std::fs::write(&path, ascii_stl(tris)).unwrap();
+    Map::from_params(&MapParams {
+        model: vec![ModelParams::new(&path, [0.0, 0.0, 5.0])],
+        x_range: None,
+        y_range: None,
+        z_range: None,
+        shill: ShillParams {
+            activate: false,
+            ..ShillParams::default()
+        },
+        ..MapParams::default()
+    })
+    .unwrap()
+}
+
+#[test]
+fn a_triangle_soup_gets_outward_normals() {
+    // One patch per face: every face is decided by its own parity rays (the case that was
+    // quadratic). The sphere's faces must all point away from its centre.
+    let dir = tempfile::tempdir().unwrap();
+    let tris = sphere_soup(40, 50);
+    let map = soup_map(&tris, dir.path());
+    let faces = model_faces(&map, 0);
+    assert_eq!(faces.len(), tris.len());
+    let mean = faces.iter().map(centroid).fold([0.0; 3], |m, g| {
+        [0, 1, 2].map(|k| m[k] + g[k] / faces.len() as f64)
+    });
+    for (k, f) in faces.iter().enumerate() {
+        assert!(
+            dot(f.normal, sub(centroid(f), mean)) > 0.0,
+            "face {k} points inward"
+        );
+    }
+}
+
+/// Brute-force parity of the original's kind (every face against every face, three rays), the
+/// "before" of the benchmark below.
+fn brute_soup_normals(tris: &[Triangle]) -> usize {
+    let dirs = [
+        [0.5773502691896258, 0.6123724356957945, 0.5400617248673217],
+        [-0.3826834323650898, 0.7071067811865475, -0.5946035575013605],
+        [0.2672612419124244, -0.5345224838248488, -0.8017837257372732],
+    ];
+    let hits = |p: V3, d: V3, [a, b, c]: &Triangle| {
+        let (e1, e2) = (sub(*b, *a), sub(*c, *a));
+        let h = cross(d, e2);
+        let det = dot(e1, h);
+        if det == 0.0 {
+            return false;
+        }
+        let s = sub(p, *a);
+        let u = dot(s, h) / det;
+        let q = cross(s, e1);
+        let v = dot(d, q) / det;
+        (0.0..=1.0).contains(&u) && v >= 0.0 && u + v <= 1.0 && dot(e2, q) / det > 0.0
+    };
+    let mut flipped = 0;
+    for t in tris {
+        let n = cross(sub(t[0], t[1]), sub(t[2], t[1]));
+        let g = [0, 1, 2].map(|k| (t[0][k] + t[1][k] + t[2][k]) / 3.0 + 1e-6 * n[k]);
+        let votes = dirs
+            .iter()
+            .filter(|&&d| tris.iter().filter(|u| hits(g, d, u)).count() % 2 == 1)
+            .count();
+        flipped += usize::from(votes >= 2);
+    }
+    flipped
+}
+
+/// `cargo nextest run -p coflyers-sim --run-ignored only soup_loading_time`: load times of a
+/// 20k- and a 200k-face triangle soup (printed, not asserted), with the brute-force parity the
+/// loader used before for the 20k soup.
+#[test]
+#[ignore = "benchmark: prints times"]
+fn soup_loading_time() {
+    let dir = tempfile::tempdir().unwrap();
+    for (rings, segments) in [(100, 100), (300, 334)] {
+        let tris = sphere_soup(rings, segments);
+        let t0 = std::time::Instant::now();
+        let map = soup_map(&tris, dir.path());
+        let load_s = t0.elapsed().as_secs_f64();
+        println!(
+            "soup of {} faces: map with the model built in {load_s:.2} s",
+            map.faces.len()
+        );
+        if tris.len() <= 20_000 {
+            let t0 = std::time::Instant::now();
+            let flipped = brute_soup_normals(&tris);
+            println!(
+                "  brute-force parity of all {} faces (the old cost): {:.2} s ({flipped} flipped)",
+                tris.len(),
+                t0.elapsed().as_secs_f64()
+            );
+        }
+    }
+}

@@ -285,3 +285,178 @@ fn io_error_names_the_file() {
         "{e}"
     );
 }
+
+/// Hostile values (issue 16): every one is an error naming the file, line and key, before
+/// anything is allocated or looped over by its size.
+mod hostile {
+    use super::{BASE, edit, err};
+    use coflyers_sim::scenario::{MAX_EXPRESSION_DEPTH, load_str};
+    use std::path::Path;
+
+    #[test]
+    fn a_huge_agent_count_is_refused_before_allocating() {
+        for n in ["1000000000", "9223372036854775807"] {
+            assert_eq!(
+                err(&edit(2, &format!("number = {n}"))),
+                format!("configs/x.toml:2: number: {n} agents, above the limit of 100000")
+            );
+        }
+        // A float is not a count.
+        let e = err(&edit(2, "number = 1e9"));
+        assert!(e.starts_with("configs/x.toml:2: number: expected"), "{e}");
+    }
+
+    #[test]
+    fn step_counts_are_bounded() {
+        let e = err(&edit(3, "time_max = 1e300"));
+        assert!(
+            e.starts_with("configs/x.toml:3: time_max: 1e300 s in steps of sample_time_motion = 0.01 s is 1.000e302 motion steps, above the limit of 5e7"),
+            "{e}"
+        );
+        let e = err(&edit(4, "sample_time_motion = 1e-300"));
+        assert!(
+            e.starts_with(
+                "configs/x.toml:3: time_max: 10 s in steps of sample_time_motion = 1e-300 s"
+            ),
+            "{e}"
+        );
+        // Fewer than one step: the run would report F for no flight at all.
+        assert_eq!(
+            err(&edit(3, "time_max = 0.005")),
+            "configs/x.toml:3: time_max: 0.005 s is shorter than one motion step \
+             (sample_time_motion = 0.01 s): the run would take no step"
+        );
+        // Recording every step of 1e5 agents for 10 s: 1e8 states.
+        let text =
+            edit(2, "number = 100000").replace("[initial]", "time_interval_save = 0.01\n[initial]");
+        let e = err(&text);
+        assert!(
+            e.contains(": time_interval_save: 100000 agents × 1002 recorded frames"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn control_periods_must_be_whole_motion_steps() {
+        assert_eq!(
+            err(&edit(5, "sample_time_control_upper = 0.105")),
+            "configs/x.toml:5: sample_time_control_upper: 0.105 s is not a whole number of motion \
+             steps (sample_time_motion = 0.01 s): use 0.1 or 0.11"
+        );
+        assert_eq!(
+            err(&edit(6, "sample_time_control_bottom = 0.004")),
+            "configs/x.toml:6: sample_time_control_bottom: 0.004 s is not a whole number of motion \
+             steps (sample_time_motion = 0.01 s): use 0.01"
+        );
+        // Rounding noise of a computed period is not a different period.
+        let ok = edit(5, "sample_time_control_upper = \"=0.1 * 3\"");
+        load_str(&ok, None, &[]).unwrap();
+    }
+
+    #[test]
+    fn physical_parameters_must_be_physical() {
+        let text = BASE.to_string() + "[motion.quadcopter]\nmass = -1\n";
+        assert_eq!(
+            err(&text),
+            "configs/x.toml:24: motion.quadcopter.mass: must be greater than 0, found -1"
+        );
+        let text = BASE.to_string() + "[motion.point_mass]\nT_v = 0\n";
+        assert_eq!(
+            err(&text),
+            "configs/x.toml:24: motion.point_mass.T_v: must be greater than 0, found 0"
+        );
+        let text = BASE.to_string() + "[motion.point_mass]\nv_max = -1.5\n";
+        assert_eq!(
+            err(&text),
+            "configs/x.toml:24: motion.point_mass.v_max: must not be negative, found -1.5"
+        );
+    }
+
+    #[test]
+    fn huge_initial_positions_are_refused() {
+        assert_eq!(
+            err(&edit(15, "origin_m = [1e21, 0, 1]")),
+            "configs/x.toml:11: initial: agent 0: 1e21 m is beyond the limit of ±1e7 m"
+        );
+        let explicit = BASE.replace(
+            "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
+            "kind = \"explicit\"\npositions_m = [[0, 0, 1], [1, 0, 1],\n  [2, 0, 1e21], [3, 0, 1]]",
+        );
+        assert_eq!(
+            err(&explicit),
+            "configs/x.toml:13: initial.positions_m[2][2]: agent 2: 1e21 m is beyond the limit of ±1e7 m"
+        );
+        let formula = BASE.replace(
+            "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
+            "kind = \"formula\"\nx = \"=k * 1e20\"\ny = \"=0\"\nz = \"=1\"",
+        );
+        assert_eq!(
+            err(&formula),
+            "configs/x.toml:13: initial.x: agent 1: 1e20 m is beyond the limit of ±1e7 m"
+        );
+        let uniform = BASE.replace(
+            "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
+            "kind = \"uniform\"\nmin_m = [0, 0, 0]\nmax_m = [1, 1e300, 1]",
+        );
+        assert_eq!(
+            err(&uniform),
+            "configs/x.toml:13: initial.max_m[1]: 1e300 m is beyond the limit of ±1e7 m"
+        );
+    }
+
+    #[test]
+    fn deep_expressions_are_an_error_not_a_stack_overflow() {
+        let parens = format!(
+            "v_max = \"={}1{}\"",
+            "(".repeat(100_000),
+            ")".repeat(100_000)
+        );
+        let minus = format!("v_max = \"={}1\"", "-".repeat(200_000));
+        let power = format!("v_max = \"=2^{}1\"", "-".repeat(200_000));
+        for text in [parens, minus, power] {
+            let e = err(&edit(19, &text));
+            assert!(
+                e.starts_with("configs/x.toml:19: swarm.vasarhelyi.v_max: bad expression"),
+                "{}",
+                &e[..80]
+            );
+            assert!(
+                e.ends_with(&format!("nested deeper than {MAX_EXPRESSION_DEPTH} levels")),
+                "{}",
+                &e[e.len() - 80..]
+            );
+        }
+        // The limit leaves room for any real expression.
+        let deep = format!("v_max = \"={}0.3{}\"", "(".repeat(100), ")".repeat(100));
+        let s = load_str(&edit(19, &deep), None, &[]).unwrap();
+        assert_eq!(s.swarm["vasarhelyi"]["v_max"], 0.3);
+    }
+
+    #[test]
+    fn a_huge_one_line_array_keeps_no_line_per_element() {
+        // 100k positions on one line: loading is linear and the source map does not hold a key
+        // per number (the probe's 20 MB array took 1.8 GB).
+        let n = 100_000;
+        let row: Vec<String> = (0..n).map(|k| format!("[{k}, 0, 1]")).collect();
+        let text = BASE
+            .replace("number = 4", &format!("number = {n}"))
+            .replace(
+                "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
+                &format!("kind = \"explicit\"\npositions_m = [{}]", row.join(", ")),
+            )
+            .replace("time_max = 10", "time_max = 0.1");
+        let s = load_str(&text, Some(Path::new("big.toml")), &[]).unwrap();
+        assert_eq!(s.number, n);
+        assert!(s.origin.lines.len() < 40, "{} keys", s.origin.lines.len());
+        assert_eq!(
+            s.origin.describe("initial.positions_m[99999][2]"),
+            "big.toml:13: initial.positions_m[99999][2]"
+        );
+        // A bad element still names its index and line.
+        let bad = text.replacen("[7, 0, 1]", "[7, 0, nan]", 1);
+        assert_eq!(
+            err(&bad),
+            "configs/x.toml:13: initial.positions_m[7][2]: must be a finite number, found NaN"
+        );
+    }
+}

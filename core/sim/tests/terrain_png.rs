@@ -286,3 +286,65 @@ fn the_shipped_canyon_is_built_in_and_reaches_the_plugin() {
     assert_eq!((t2.rows(), t2.cols()), (50, 515));
     assert_eq!(t2.cell_m()[2], 0.02);
 }
+
+/// A PNG chunk: length, type, data, CRC-32 (ISO-HDLC, bitwise: a test needs no table).
+fn chunk(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
+    let mut crc = 0xffff_ffffu32;
+    for &b in kind.iter().chain(data) {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xedb8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    let mut out = (data.len() as u32).to_be_bytes().to_vec();
+    out.extend_from_slice(kind);
+    out.extend_from_slice(data);
+    out.extend_from_slice(&(!crc).to_be_bytes());
+    out
+}
+
+#[test]
+fn a_png_declaring_a_huge_size_is_refused_before_decoding() {
+    // The probe's file: 778 KB declaring 20000 × 20000 16-bit pixels took 4.7 GB. Here only the
+    // header and a stub of compressed data: the declared size must be refused from the header.
+    use coflyers_sim::map::terrain::{MAX_TERRAIN_CELLS, Terrain, TerrainError};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.png");
+    let mut ihdr = 20_000u32.to_be_bytes().to_vec();
+    ihdr.extend_from_slice(&20_000u32.to_be_bytes());
+    ihdr.extend_from_slice(&[16, 0, 0, 0, 0]); // 16-bit greyscale
+    let mut file = b"\x89PNG\r\n\x1a\n".to_vec();
+    file.extend(chunk(b"IHDR", &ihdr));
+    file.extend(chunk(b"IDAT", &[0x78, 0x9c, 0x03, 0x00]));
+    file.extend(chunk(b"IEND", &[]));
+    std::fs::write(&path, file).unwrap();
+    let e = Terrain::from_png(&path, [0.0; 3], [1.0, 1.0, 0.01]).unwrap_err();
+    assert_eq!(
+        e,
+        TerrainError::Size {
+            rows: 20_000,
+            cols: 20_000
+        }
+    );
+    assert!(
+        e.to_string()
+            .ends_with(&format!("the product at most {MAX_TERRAIN_CELLS}")),
+        "{e}"
+    );
+    // The built-in terrain is held to the same limit, at the scenario's key.
+    let text = scenario_text(
+        "builtin = \"canyon\"\nrows = 20000\ncols = 20000\nposition_m = [0, 0, 0]\nscale = [1, 1, 0.01]",
+        true,
+    );
+    let e = load_str(&text, Some(Path::new("t.toml")), &[]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "t.toml:19: map.terrain: 20000 × 20000 cells, above the limit of {MAX_TERRAIN_CELLS}"
+        )
+    );
+}

@@ -53,19 +53,30 @@ fn collect_table(t: &DeTable<'_>, prefix: &str, starts: &LineStarts, out: &mut K
         } else {
             format!("{prefix}.{}", k.get_ref())
         };
-        out.insert(key.clone(), starts.line(k.span().start));
-        collect_value(v.get_ref(), &key, starts, out);
+        let line = starts.line(k.span().start);
+        out.insert(key.clone(), line);
+        collect_value(v.get_ref(), &key, line, starts, out);
     }
 }
 
-fn collect_value(v: &DeValue<'_>, key: &str, starts: &LineStarts, out: &mut KeyLines) {
+/// `line` is the line of `key`. An array element on the line of its array is left out:
+/// [`nearest_line`] finds that line through the array, and a one-line array of millions of
+/// numbers then costs no entry per number.
+fn collect_value(v: &DeValue<'_>, key: &str, line: usize, starts: &LineStarts, out: &mut KeyLines) {
     match v {
         DeValue::Table(t) => collect_table(t, key, starts, out),
         DeValue::Array(a) => {
             for (i, item) in a.iter().enumerate() {
+                let item_line = starts.line(item.span().start);
+                let nested = matches!(item.get_ref(), DeValue::Table(_) | DeValue::Array(_));
+                if item_line == line && !nested {
+                    continue;
+                }
                 let k = format!("{key}[{i}]");
-                out.insert(k.clone(), starts.line(item.span().start));
-                collect_value(item.get_ref(), &k, starts, out);
+                if item_line != line {
+                    out.insert(k.clone(), item_line);
+                }
+                collect_value(item.get_ref(), &k, item_line, starts, out);
             }
         }
         _ => {}

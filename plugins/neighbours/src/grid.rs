@@ -54,17 +54,25 @@ impl Grid2 {
             1.0
         };
         let (mut nx, mut ny) = (1usize, 1usize);
-        if lo[0] <= hi[0] && lo[1] <= hi[1] {
+        let span = [hi[0] - lo[0], hi[1] - lo[1]];
+        if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+            lo = [0.0; 2];
+        } else if span[0].is_finite() && span[1].is_finite() {
+            // Cell counts in f64: a span of 1e21 cells must not wrap a usize.
             loop {
-                nx = ((hi[0] - lo[0]) / cell) as usize + 1;
-                ny = ((hi[1] - lo[1]) / cell) as usize + 1;
-                if nx.saturating_mul(ny) <= self.max_cells {
+                let (fx, fy) = (
+                    (span[0] / cell).floor() + 1.0,
+                    (span[1] / cell).floor() + 1.0,
+                );
+                if fx * fy <= self.max_cells as f64 {
+                    (nx, ny) = (fx as usize, fy as usize);
                     break;
                 }
                 cell *= 2.0;
             }
         } else {
-            lo = [0.0; 2];
+            // The points span more than f64::MAX (e.g. ±1e308): one cell holds them all.
+            cell = f64::INFINITY;
         }
         self.origin = lo;
         self.cell = cell;

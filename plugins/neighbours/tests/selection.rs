@@ -165,3 +165,78 @@ fn periodic_space_takes_the_nearest_image() {
         0
     );
 }
+
+/// Any finite coordinates (huge ones included, e.g. a pose of 1e21 m from a bad packet), any
+/// cell size and radius: the grid neither panics nor loses a neighbour.
+mod hostile_coordinates {
+    use coflyers_neighbours::{Grid2, Space, metric, metric_in_grid};
+    use proptest::prelude::*;
+
+    fn coordinate() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -20.0..20.0f64,
+            prop::num::f64::NORMAL | prop::num::f64::SUBNORMAL | prop::num::f64::ZERO,
+            Just(1e21),
+            Just(-1e21),
+            Just(f64::MAX),
+            Just(-f64::MAX),
+        ]
+    }
+
+    fn points() -> impl Strategy<Value = Vec<[f64; 3]>> {
+        prop::collection::vec([coordinate(), coordinate(), coordinate()], 0..40)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        #[test]
+        fn grid_matches_all_pairs_on_any_finite_input(
+            pts in points(),
+            cell_m in prop_oneof![0.01..10.0f64, prop::num::f64::POSITIVE, Just(0.0)],
+            r_m in prop_oneof![0.0..50.0f64, prop::num::f64::POSITIVE],
+            centre in [coordinate(), coordinate(), coordinate()],
+        ) {
+            let mut grid = Grid2::with_capacity(pts.len());
+            grid.rebuild(pts.iter().map(|p| [p[0], p[1]]), cell_m);
+            let (mut want, mut got) = (vec![0; pts.len()], vec![0; pts.len()]);
+            let mut scratch = Vec::with_capacity(pts.len());
+            let centres = pts.iter().copied().chain(std::iter::once(centre));
+            for c in centres {
+                let n = metric(&pts, c, &Space::PLANAR, r_m, None, &mut want);
+                let m = metric_in_grid(&grid, &pts, c, &Space::PLANAR, r_m, None, &mut scratch, &mut got);
+                prop_assert_eq!(&want[..n], &got[..m]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_pose_of_1e21_m_is_a_neighbour_only_of_itself() {
+        // The probe's case: grid.rs indexed out of bounds (the cell count wrapped a usize).
+        let pts = [[0.0, 0.0, 0.0], [1e21, 0.0, 0.0], [0.5, 0.0, 0.0]];
+        let mut grid = Grid2::with_capacity(3);
+        grid.rebuild(pts.iter().map(|p| [p[0], p[1]]), 1.0);
+        let (mut out, mut scratch) = ([0; 3], Vec::with_capacity(3));
+        let n = metric_in_grid(
+            &grid,
+            &pts,
+            pts[0],
+            &Space::PLANAR,
+            1.0,
+            None,
+            &mut scratch,
+            &mut out,
+        );
+        assert_eq!(&out[..n], &[0, 2]);
+        let n = metric_in_grid(
+            &grid,
+            &pts,
+            pts[1],
+            &Space::PLANAR,
+            1.0,
+            Some(1),
+            &mut scratch,
+            &mut out,
+        );
+        assert_eq!(n, 0);
+    }
+}

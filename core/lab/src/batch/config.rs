@@ -27,6 +27,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::error::BatchError;
+use crate::limits::{MAX_BATCH_POINTS, MAX_BATCH_RUNS, MAX_REPEATS};
 use crate::tune::FilePlace;
 use crate::tune::place::{self, flatten};
 
@@ -107,7 +108,7 @@ impl BatchConfig {
     pub fn from_file(path: &Path) -> Result<Self, BatchError> {
         let text = std::fs::read_to_string(path).map_err(|source| BatchError::Io {
             file: path.to_path_buf(),
-            source,
+            error: source,
         })?;
         Self::from_str(&text, path)
     }
@@ -150,15 +151,26 @@ impl BatchConfig {
         }
         let repeats = match &raw.repeats {
             None => 1,
-            Some(s) if *s.get_ref() >= 1 => *s.get_ref() as usize,
+            Some(s) if (1..=MAX_REPEATS as i64).contains(s.get_ref()) => *s.get_ref() as usize,
             Some(s) => {
                 return Err(invalid(
                     s.span().start,
                     "repeats",
-                    format!("must be at least 1, found {}", s.get_ref()),
+                    format!("must be in 1..={MAX_REPEATS}, found {}", s.get_ref()),
                 ));
             }
         };
+        if points.len() * repeats > MAX_BATCH_RUNS {
+            return Err(invalid(
+                raw.repeats.as_ref().map_or(0, |s| s.span().start),
+                "repeats",
+                format!(
+                    "{} points × {repeats} repeats = {} runs, above the limit of {MAX_BATCH_RUNS}",
+                    points.len(),
+                    points.len() * repeats
+                ),
+            ));
+        }
         let set = raw
             .set
             .as_ref()
@@ -220,6 +232,7 @@ fn grid(
             "the grid has no axes".into(),
         ));
     }
+    let axes_at = axes.span().start;
     let (mut names, mut places, mut values) = (Vec::new(), Vec::new(), Vec::new());
     for (i, a) in axes.into_inner().into_iter().enumerate() {
         let key = |k: &str| format!("axes[{i}].{k}");
@@ -231,6 +244,13 @@ fn grid(
                         l.span().start,
                         &key("linspace"),
                         format!("the number of values must be at least 1, found {n}"),
+                    ));
+                }
+                if n as u64 > MAX_BATCH_POINTS as u64 {
+                    return Err(invalid(
+                        l.span().start,
+                        &key("linspace"),
+                        format!("{n} values, above the limit of {MAX_BATCH_POINTS} points"),
                     ));
                 }
                 linspace(lo, hi, n as usize)
@@ -257,7 +277,22 @@ fn grid(
         values.push(v);
     }
     let dims: Vec<usize> = values.iter().map(Vec::len).collect();
-    let total: usize = dims.iter().product();
+    let total = dims
+        .iter()
+        .try_fold(1usize, |t, &d| {
+            t.checked_mul(d).filter(|&t| t <= MAX_BATCH_POINTS)
+        })
+        .ok_or_else(|| {
+            let sizes: Vec<String> = dims.iter().map(usize::to_string).collect();
+            invalid(
+                axes_at,
+                "axes",
+                format!(
+                    "a grid of {} points, above the limit of {MAX_BATCH_POINTS}",
+                    sizes.join(" × ")
+                ),
+            )
+        })?;
     let points = (0..total)
         .map(|mut k| {
             values
@@ -295,6 +330,16 @@ fn list(
         ));
     }
     let n = p.names.get_ref().len();
+    if p.values.get_ref().len() > MAX_BATCH_POINTS {
+        return Err(invalid(
+            p.values.span().start,
+            "points.values",
+            format!(
+                "{} points, above the limit of {MAX_BATCH_POINTS}",
+                p.values.get_ref().len()
+            ),
+        ));
+    }
     let mut points = Vec::new();
     for (i, v) in p.values.into_inner().into_iter().enumerate() {
         if v.get_ref().len() != n {

@@ -9,11 +9,10 @@ use crate::tune::FilePlace;
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
     /// A file cannot be read.
-    #[error("{}: cannot read: {source}", file.display())]
+    #[error("{}: cannot read: {error}", file.display())]
     Io {
         file: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The BATCH file is not valid TOML or does not fit the schema.
     #[error("{place}: {message}")]

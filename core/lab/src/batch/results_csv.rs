@@ -32,7 +32,7 @@ pub(crate) fn write_records(path: &Path, records: &[Vec<String>]) -> Result<(), 
         for r in records {
             w.write_record(r).map_err(|source| LabError::Csv {
                 path: path.to_path_buf(),
-                source,
+                error: source,
             })?;
         }
         w.flush().map_err(|e| LabError::io(path, e))
@@ -78,7 +78,7 @@ pub fn read_point_fitness(path: &Path) -> Result<Vec<(usize, f64)>, LabError> {
     let bad = |m: String| LabError::InvalidInput(format!("{}: {m}", path.display()));
     let csv_err = |source| LabError::Csv {
         path: path.to_path_buf(),
-        source,
+        error: source,
     };
     let mut reader = csv::Reader::from_path(path).map_err(csv_err)?;
     let headers = reader.headers().map_err(csv_err)?.clone();

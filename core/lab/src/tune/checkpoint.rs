@@ -56,7 +56,7 @@ pub fn write(path: &Path, fingerprint: &str, history: &History) -> Result<(), La
     atomic::write_atomic(path, |out| {
         serde_json::to_writer_pretty(&mut *out, &file).map_err(|source| LabError::Json {
             path: path.to_path_buf(),
-            source,
+            error: source,
         })
     })
 }

@@ -29,6 +29,7 @@ use super::cmaes::default_population;
 use super::error::TuneError;
 use super::place::{self, FilePlace};
 use super::statistic::Statistic;
+use crate::limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_REPEATS};
 
 /// One tuned parameter.
 #[derive(Clone, Debug, PartialEq)]
@@ -123,7 +124,7 @@ impl TuneConfig {
     pub fn from_file(path: &Path) -> Result<Self, TuneError> {
         let text = std::fs::read_to_string(path).map_err(|source| TuneError::Io {
             file: path.to_path_buf(),
-            source,
+            error: source,
         })?;
         Self::from_str(&text, path)
     }
@@ -185,20 +186,21 @@ impl TuneConfig {
                 start: p.start.map(|s| s.into_inner()),
             });
         }
-        let positive = |v: &Option<Spanned<i64>>, key: &str, default: usize| match v {
+        let positive = |v: &Option<Spanned<i64>>, key: &str, default: usize, max: usize| match v {
             None => Ok(default),
-            Some(s) if *s.get_ref() >= 1 => Ok(*s.get_ref() as usize),
+            Some(s) if (1..=max as i64).contains(s.get_ref()) => Ok(*s.get_ref() as usize),
             Some(s) => Err(invalid(
                 s.span().start,
                 key,
-                format!("must be at least 1, found {}", s.get_ref()),
+                format!("must be in 1..={max}, found {}", s.get_ref()),
             )),
         };
-        let repeats = positive(&raw.repeats, "repeats", 1)?;
+        let repeats = positive(&raw.repeats, "repeats", 1, MAX_REPEATS)?;
         let population = positive(
             &raw.population,
             "population",
             default_population(parameters.len()),
+            MAX_POPULATION,
         )?;
         if population < 2 {
             return Err(invalid(
@@ -207,7 +209,12 @@ impl TuneConfig {
                 "must be at least 2".into(),
             ));
         }
-        let max_generations = positive(&Some(raw.max_generations), "max_generations", 1)?;
+        let max_generations = positive(
+            &Some(raw.max_generations),
+            "max_generations",
+            1,
+            MAX_GENERATIONS,
+        )?;
         let sigma0 = match &raw.sigma0 {
             None => 0.3,
             Some(s) if s.get_ref().is_finite() && *s.get_ref() > 0.0 => *s.get_ref(),

@@ -41,7 +41,7 @@ pub fn write(path: &Path, header: &[String], values: &[(String, f64)]) -> Result
 pub fn read(path: &Path) -> Result<Vec<Override>, TuneError> {
     let text = std::fs::read_to_string(path).map_err(|source| TuneError::Io {
         file: path.to_path_buf(),
-        source,
+        error: source,
     })?;
     let table: toml::Table = toml::from_str(&text).map_err(|e| TuneError::Schema {
         place: schema_error(path, &text, &e),

@@ -7,12 +7,11 @@ use crate::scenario::ConfigError;
 /// Why an XML file cannot be imported.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
-    /// The file cannot be read.
-    #[error("{}: cannot read the XML file: {source}", file.display())]
+    /// The file cannot be read (the message holds the I/O error, so it is not a `source`).
+    #[error("{}: cannot read the XML file: {error}", file.display())]
     Io {
         file: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The text is not well-formed XML.
     #[error("{file}:{line}:{column}: not well-formed XML: {message}")]
@@ -37,10 +36,9 @@ pub enum ImportError {
     #[error("{file}: {message}")]
     File { file: String, message: String },
     /// The generated scenario is rejected by our scenario loader (an importer bug).
-    #[error("{file}: the imported scenario does not load: {source}")]
+    #[error("{file}: the imported scenario does not load: {error}")]
     Load {
         file: String,
-        #[source]
-        source: Box<ConfigError>,
+        error: Box<ConfigError>,
     },
 }

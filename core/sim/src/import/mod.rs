@@ -27,6 +27,7 @@ use std::path::Path;
 pub use error::ImportError;
 pub use mapping::RandomStart;
 pub use matlab::round12;
+pub use xml::MAX_XML_DEPTH;
 
 use crate::rng::SimRng;
 use crate::scenario::{RngKind, Scenario, load_str};
@@ -71,9 +72,9 @@ pub fn default_name(stem: &str) -> String {
 
 /// Reads and imports the XML file at `path`; errors name the file by its name only.
 pub fn import_file(path: &Path, opts: &ImportOptions) -> Result<Imported, ImportError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ImportError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| ImportError::Io {
         file: path.to_path_buf(),
-        source,
+        error,
     })?;
     let label = path.file_name().map_or_else(
         || path.display().to_string(),
@@ -113,9 +114,9 @@ pub fn import_str(text: &str, label: &str, opts: &ImportOptions) -> Result<Impor
     }
     let toml = render(label, opts, &mapped.notes, &mapped.sections);
     let load = |toml: &str| {
-        load_str(toml, None, &[]).map_err(|source| ImportError::Load {
+        load_str(toml, None, &[]).map_err(|error| ImportError::Load {
             file: label.to_string(),
-            source: Box::new(source),
+            error: Box::new(error),
         })
     };
     let mut scenario = load(&toml)?;

@@ -5,6 +5,10 @@
 
 use super::error::ImportError;
 
+/// Deepest element nesting of a `parameters.xml` (the original's files nest 5 levels); the
+/// tree is walked recursively, so the bound keeps hostile files off the stack's end.
+pub const MAX_XML_DEPTH: usize = 64;
+
 /// One parameter element.
 #[derive(Clone, Debug)]
 pub(crate) struct Param {
@@ -89,49 +93,84 @@ pub(crate) fn read(text: &str, file: &str) -> Result<(Module, Vec<Param>), Impor
         });
     }
     let mut params = Vec::new();
-    let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row as usize;
+    // Line starts once, then a binary search per element: `text_pos_at` scans from the start of
+    // the text each time, which made importing 80k elements quadratic (15 s).
+    let starts = line_starts(text);
+    let line = |n: roxmltree::Node| starts.partition_point(|&s| s <= n.range().start);
     let mut top = Module {
         name: "CoFlyers".into(),
         line: line(root),
         ..Default::default()
     };
-    walk(root, &mut top, &mut params, &line);
+    let mut walker = Walker {
+        params: &mut params,
+        line: &line,
+        file,
+    };
+    walker.walk(root, &mut top, 1)?;
     Ok((top, params))
 }
 
-fn walk(
-    node: roxmltree::Node,
-    module: &mut Module,
-    params: &mut Vec<Param>,
-    line: &dyn Fn(roxmltree::Node) -> usize,
-) {
-    let is_map = module.name == "CoFlyers.map";
-    let mut models = 0;
-    for child in node.children().filter(roxmltree::Node::is_element) {
-        let mut tag = child.tag_name().name().to_string();
-        if is_map && tag == "model" {
-            models += 1;
-            tag = format!("model{models}");
-        }
-        let name = format!("{}.{tag}", module.name);
-        if let Some(attr) = child.attributes().next() {
-            let keep_text = (module.name.starts_with("CoFlyers.map.model") && tag == "stl")
-                || (module.name == "CoFlyers.map.terrain" && tag == "png");
-            module.params.push(params.len());
-            params.push(Param {
-                name,
-                text: attr.value().to_string(),
-                line: line(child),
-                keep_text,
+/// Byte offsets at which each line starts (the first is 0).
+fn line_starts(text: &str) -> Vec<usize> {
+    std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect()
+}
+
+/// The state of one tree walk.
+struct Walker<'a> {
+    params: &'a mut Vec<Param>,
+    line: &'a dyn Fn(roxmltree::Node) -> usize,
+    file: &'a str,
+}
+
+impl Walker<'_> {
+    /// Reads the children of `node` (at nesting `depth`, the root being 1) into `module`.
+    fn walk(
+        &mut self,
+        node: roxmltree::Node,
+        module: &mut Module,
+        depth: usize,
+    ) -> Result<(), ImportError> {
+        if depth > MAX_XML_DEPTH {
+            return Err(ImportError::Element {
+                file: self.file.to_string(),
+                line: (self.line)(node),
+                element: module.name.clone(),
+                message: format!("elements nested deeper than {MAX_XML_DEPTH} levels"),
             });
-        } else {
-            let mut sub = Module {
-                name,
-                line: line(child),
-                ..Default::default()
-            };
-            walk(child, &mut sub, params, line);
-            module.subs.push(sub);
         }
+        let line = self.line;
+        let is_map = module.name == "CoFlyers.map";
+        let mut models = 0;
+        for child in node.children().filter(roxmltree::Node::is_element) {
+            let mut tag = child.tag_name().name().to_string();
+            if is_map && tag == "model" {
+                models += 1;
+                tag = format!("model{models}");
+            }
+            let name = format!("{}.{tag}", module.name);
+            if let Some(attr) = child.attributes().next() {
+                let keep_text = (module.name.starts_with("CoFlyers.map.model") && tag == "stl")
+                    || (module.name == "CoFlyers.map.terrain" && tag == "png");
+                module.params.push(self.params.len());
+                self.params.push(Param {
+                    name,
+                    text: attr.value().to_string(),
+                    line: line(child),
+                    keep_text,
+                });
+            } else {
+                let mut sub = Module {
+                    name,
+                    line: line(child),
+                    ..Default::default()
+                };
+                self.walk(child, &mut sub, depth + 1)?;
+                module.subs.push(sub);
+            }
+        }
+        Ok(())
     }
 }

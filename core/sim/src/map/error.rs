@@ -28,24 +28,19 @@ pub enum MapError {
     #[error("map.shill.dim: {0} must be 2 or 3")]
     ShillDim(u32),
     /// A model's STL file cannot be read.
-    #[error("map.model[{index}]: {source}")]
-    Stl {
-        index: usize,
-        #[source]
-        source: StlError,
-    },
+    #[error("map.model[{index}]: {error}")]
+    Stl { index: usize, error: StlError },
     /// `stl = "builtin:<name>"` with a name that is not a built-in mesh.
     #[error(
         "map.model[{index}]: no built-in mesh `{name}` (built in: cube, cylinder, sphere, ring)"
     )]
     Builtin { index: usize, name: String },
     /// A model's fields do not describe a set of instances.
-    #[error("map.model[{index}] ({}): {source}", stl.display())]
+    #[error("map.model[{index}] ({}): {error}", stl.display())]
     Model {
         index: usize,
         stl: PathBuf,
-        #[source]
-        source: ModelParamsError,
+        error: ModelParamsError,
     },
     /// The terrain cannot be read or generated.
     #[error(transparent)]

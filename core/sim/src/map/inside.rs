@@ -4,8 +4,9 @@
 //! casting 50 lidar rays per face (§5.4), which costs O(F²). Here the mesh is first oriented
 //! consistently patch by patch, walking the faces across shared edges (vertices welded by
 //! exact coordinates), and one point per patch (next to its largest face) is tested by ray
-//! parity against the whole mesh; the patch is flipped if that point is inside. This is
-//! O(F log F + patches·F) and, for a closed mesh, the original's result: nested shells (a
+//! parity against the whole mesh; the patch is flipped if that point is inside. Each parity ray
+//! visits only the faces over its cell of a [`RayGrid`], so this is near-linear even for a
+//! triangle soup of one patch per face, and, for a closed mesh, the original's result: nested shells (a
 //! hollow solid) come out right because the parity counts every shell, and an unwelded seam
 //! only splits a patch in two. Faces of a patch that cannot be oriented consistently (a
 //! Möbius-like contradiction) are tested one by one, as in the original.
@@ -14,6 +15,7 @@ use std::collections::HashMap;
 
 use crate::math::{V3, add, cross, dot, norm, normalize, scale, sub};
 
+use super::ray_grid::RayGrid;
 use super::stl::Triangle;
 
 /// Directions of the parity rays: irrational-looking, so that grazing an edge or a vertex is
@@ -35,7 +37,8 @@ pub(crate) fn outward_normals(tris: &[Triangle]) -> Vec<V3> {
         .map(|[a, b, c]| normalize(cross(sub(*a, *b), sub(*c, *b))))
         .collect();
     let offset = OFFSET_FRACTION * diagonal(tris).max(f64::MIN_POSITIVE);
-    let test = |k: usize, n: V3| inside(add(centroid(&tris[k]), scale(n, offset)), tris);
+    let grids = RAY_DIRECTIONS.map(|d| RayGrid::new(tris, d));
+    let test = |k: usize, n: V3| inside(add(centroid(&tris[k]), scale(n, offset)), tris, &grids);
     let o = orient(tris);
     // Per consistent patch, its largest face decides.
     let mut largest: Vec<Option<usize>> = vec![None; o.consistent.len()];
@@ -150,11 +153,17 @@ fn orient(tris: &[Triangle]) -> Orientation {
     o
 }
 
-/// Whether `p` is inside the closed mesh: the majority of three ray-parity tests.
-pub(crate) fn inside(p: V3, tris: &[Triangle]) -> bool {
+/// Whether `p` is inside the closed mesh: the majority of three ray-parity tests, one per
+/// direction of [`RAY_DIRECTIONS`] (`grids` built for them, in that order).
+fn inside(p: V3, tris: &[Triangle], grids: &[RayGrid; 3]) -> bool {
     let votes = RAY_DIRECTIONS
         .iter()
-        .filter(|&&d| tris.iter().filter(|t| ray_hits(p, d, t)).count() % 2 == 1)
+        .zip(grids)
+        .filter(|&(&d, grid)| {
+            let mut hits = 0usize;
+            grid.candidates(p, |k| hits += usize::from(ray_hits(p, d, &tris[k])));
+            hits % 2 == 1
+        })
         .count();
     votes >= 2
 }

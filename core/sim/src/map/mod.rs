@@ -10,6 +10,7 @@ pub mod geometry;
 mod inside;
 mod model;
 pub mod primitive;
+mod ray_grid;
 mod shill;
 pub mod stl;
 pub mod terrain;
@@ -129,10 +130,10 @@ impl Map {
     fn add_models(&mut self, p: &MapParams) -> Result<(), MapError> {
         let mut meshes: HashMap<PathBuf, (Vec<Triangle>, V3)> = HashMap::new();
         for (index, m) in p.model.iter().enumerate() {
-            let instances = m.instances().map_err(|source| MapError::Model {
+            let instances = m.instances().map_err(|error| MapError::Model {
                 index,
                 stl: m.stl.clone(),
-                source,
+                error,
             })?;
             if !meshes.contains_key(&m.stl) {
                 let tris = match m
@@ -144,7 +145,7 @@ impl Map {
                         index,
                         name: name.to_string(),
                     })?,
-                    None => read_stl(&m.stl).map_err(|source| MapError::Stl { index, source })?,
+                    None => read_stl(&m.stl).map_err(|error| MapError::Stl { index, error })?,
                 };
                 let centre = vertex_mean(&tris);
                 meshes.insert(m.stl.clone(), (tris, centre));

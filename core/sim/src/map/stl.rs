@@ -58,17 +58,45 @@ pub enum StlError {
         triangle: usize,
         value: f64,
     },
+    /// A file above [`MAX_STL_BYTES`].
+    #[error("{}: {bytes} bytes, above the limit of {MAX_STL_BYTES} bytes for an STL file", file.display())]
+    TooLarge { file: PathBuf, bytes: u64 },
     /// A mesh without triangles.
     #[error("{}: the STL file has no triangles", file.display())]
     Empty { file: PathBuf },
 }
 
-/// Reads the STL file at `path`.
+/// Largest STL file read, bytes (128 MiB: 2.7 million binary or about 500 000 ASCII
+/// triangles). The size is checked before the file is read.
+pub const MAX_STL_BYTES: u64 = 128 << 20;
+
+/// Reads the STL file at `path` (at most [`MAX_STL_BYTES`]).
 pub fn read_stl(path: &Path) -> Result<Vec<Triangle>, StlError> {
-    let bytes = std::fs::read(path).map_err(|e| StlError::Io {
+    let io = |e: std::io::Error| StlError::Io {
         file: path.to_path_buf(),
         message: e.to_string(),
-    })?;
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    if len > MAX_STL_BYTES {
+        return Err(StlError::TooLarge {
+            file: path.to_path_buf(),
+            bytes: len,
+        });
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    // `take`: a file that grows while it is read stays within the limit.
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(file, MAX_STL_BYTES + 1),
+        &mut bytes,
+    )
+    .map_err(io)?;
+    if bytes.len() as u64 > MAX_STL_BYTES {
+        return Err(StlError::TooLarge {
+            file: path.to_path_buf(),
+            bytes: bytes.len() as u64,
+        });
+    }
     parse_stl(&bytes, path)
 }
 

@@ -34,6 +34,11 @@ use crate::math::V3;
 /// Names accepted by `builtin = "…"`.
 pub const BUILTIN_NAMES: [&str; 1] = ["canyon"];
 
+/// Most cells of a terrain (4096 × 4096; the original's canyon has 321 × 515). A PNG's declared
+/// size is checked against it before any pixel is decoded: a few hundred KB of compressed file
+/// can declare 20000 × 20000 pixels (4.8 GB once decoded into heights).
+pub const MAX_TERRAIN_CELLS: usize = 4096 * 4096;
+
 /// Pixel value of height z0 (the original's offset).
 const PIXEL_ZERO: f64 = 32768.0;
 
@@ -57,7 +62,9 @@ pub enum TerrainError {
     #[error("map.terrain.builtin: no built-in terrain `{0}` (built in: canyon)")]
     Builtin(String),
     /// A size with no cells, or too many.
-    #[error("map.terrain: {rows} × {cols} cells; both must be in 1..=65535")]
+    #[error(
+        "map.terrain: {rows} × {cols} cells; both must be in 1..=65535 and the product at most {MAX_TERRAIN_CELLS}"
+    )]
     Size { rows: usize, cols: usize },
     /// A non-finite position, or a non-finite or non-positive cell size.
     #[error("map.terrain.{field}: {value:?} must be finite (and the cell sizes dx, dy, dz > 0)")]
@@ -236,7 +243,10 @@ impl Terrain {
 }
 
 fn check_geometry(rows: usize, cols: usize, position_m: V3, scale: V3) -> Result<(), TerrainError> {
-    if !(1..=65535).contains(&rows) || !(1..=65535).contains(&cols) {
+    if !(1..=65535).contains(&rows)
+        || !(1..=65535).contains(&cols)
+        || rows * cols > MAX_TERRAIN_CELLS
+    {
         return Err(TerrainError::Size { rows, cols });
     }
     if !position_m.iter().all(|v| v.is_finite()) {

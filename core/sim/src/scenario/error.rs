@@ -47,12 +47,11 @@ pub(crate) use coflyers_tomlspans::nearest_line;
 /// A scenario that cannot be loaded, with the place it went wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file cannot be read.
-    #[error("{}: cannot read the scenario: {source}", file.display())]
+    /// The file cannot be read (the message holds the I/O error, so it is not a `source`).
+    #[error("{}: cannot read the scenario: {error}", file.display())]
     Io {
         file: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The text is not valid TOML.
     #[error("{file}:{line}:{column}: TOML syntax error: {message}")]

@@ -131,6 +131,7 @@ impl Expr {
         let mut p = Parser {
             chars: text.chars().collect(),
             pos: 0,
+            depth: 0,
         };
         let root = p.expr()?;
         p.skip_ws();

@@ -12,9 +12,9 @@ pub use super::overrides::Override;
 
 /// Reads and loads the scenario file at `path` with `overrides` applied (in order).
 pub fn load_file(path: &Path, overrides: &[Override]) -> Result<Scenario, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
         file: path.to_path_buf(),
-        source,
+        error,
     })?;
     load_str(&text, Some(path), overrides)
 }

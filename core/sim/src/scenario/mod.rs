@@ -5,9 +5,11 @@
 //! are resolved, so derived values follow overrides as in the original. Every error names the
 //! file, line and dotted key.
 
+mod bounds;
 mod deserialize;
 mod error;
 mod expr;
+pub(crate) mod limits;
 mod load;
 mod models;
 mod overrides;
@@ -30,9 +32,13 @@ use serde::{Deserialize, Serialize};
 
 pub use error::{ConfigError, Place};
 pub use expr::{Expr, ExprError, ExprValue, Lookup, Reference};
+pub use limits::{
+    MAX_AGENTS, MAX_EXPRESSION_DEPTH, MAX_MOTION_STEPS, MAX_POSITION_M, MAX_RECORDED_STATES,
+};
 pub use load::{Override, load_file, load_str};
 pub use models::{ModelInstance, ModelParams, ModelParamsError, PerInstance};
 pub use sample_times::steps_per_period;
+pub(crate) use sample_times::whole_steps;
 pub use sensor::{MAX_BEAMS, SensorParams};
 pub use terrain::{DEFAULT_BUILTIN_COLS, DEFAULT_BUILTIN_ROWS, TerrainParams};
 
@@ -227,7 +233,13 @@ impl SourceMap {
             .as_ref()
             .map(|p| p.display().to_string())
             .unwrap_or_else(|| "<scenario>".into());
-        match self.lines.get(key) {
+        // Array elements on their array's line have no entry of their own.
+        let line = self.lines.get(key).copied().or_else(|| {
+            key.ends_with(']')
+                .then(|| error::nearest_line(&self.lines, key))
+                .flatten()
+        });
+        match line {
             Some(line) => format!("{file}:{line}: {key}"),
             None => format!("{file}: {key}"),
         }

@@ -3,7 +3,7 @@
 use super::Scenario;
 
 /// Relative tolerance under which a period ratio counts as the integer it is close to.
-const RATIO_TOLERANCE: f64 = 1e-9;
+pub(crate) const RATIO_TOLERANCE: f64 = 1e-9;
 
 /// `ceil(period / dt)`, the number of motion steps per control period, as the original
 /// computes it for its shipped values: a ratio within a relative 1e-9 of an integer counts as
@@ -18,6 +18,14 @@ pub fn steps_per_period(period: f64, dt: f64) -> usize {
         ratio.ceil()
     };
     steps.max(1.0) as usize
+}
+
+/// Number of whole `dt` steps in `span` (a float, so a huge count cannot wrap), as MATLAB's colon
+/// sees it: a quotient that rounding put just below an integer (relative 1e-12, absolute 1e-9)
+/// counts as that integer. At least 0.
+pub(crate) fn whole_steps(span: f64, dt: f64) -> f64 {
+    let q = span / dt;
+    (q * (1.0 + 1e-12) + 1e-9).floor().max(0.0)
 }
 
 impl Scenario {

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::Scenario;
 use super::error::ConfigError;
 use super::places::Places;
-use crate::map::terrain::BUILTIN_NAMES;
+use crate::map::terrain::{BUILTIN_NAMES, MAX_TERRAIN_CELLS};
 
 /// Rows of the built-in terrain when `rows` is not given (the original's `canyon_snow_sub.png`).
 pub const DEFAULT_BUILTIN_ROWS: usize = 321;
@@ -116,6 +116,12 @@ pub(crate) fn check(s: &Scenario, places: &Places) -> Result<(), ConfigError> {
                 if !(1..=65535).contains(&n) {
                     return bad(key, format!("must be in 1..=65535, found {n}"));
                 }
+            }
+            if rows * cols > MAX_TERRAIN_CELLS {
+                return bad(
+                    "",
+                    format!("{rows} × {cols} cells, above the limit of {MAX_TERRAIN_CELLS}"),
+                );
             }
         }
     }

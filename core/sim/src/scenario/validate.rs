@@ -1,5 +1,6 @@
 //! Semantic checks of a deserialized scenario, each error naming the file, line and key.
 
+use super::bounds;
 use super::error::{ConfigError, Place};
 use super::places::Places;
 use super::{InitialPositions, Scenario};
@@ -11,6 +12,7 @@ pub(crate) fn check(s: &Scenario, table: &toml::Table, places: &Places) -> Resul
     if s.number < 1 {
         return bad("number", "the number of agents must be at least 1".into());
     }
+    bounds::agents(s, places)?;
     let positive = [
         ("time_max", s.time_max),
         ("sample_time_motion", s.sample_time_motion),
@@ -69,43 +71,42 @@ pub(crate) fn check(s: &Scenario, table: &toml::Table, places: &Places) -> Resul
             ),
             None => Ok(()),
         },
-        InitialPositions::Formula { .. } => s
-            .initial_positions_at(&mut || 0.5, &|key| places.place(key))
-            .map(|_| ()),
         _ => Ok(()),
-    }
+    }?;
+    // Step counts, control periods, motion parameters and the (evaluated) initial positions.
+    bounds::check(s, places)
 }
 
 /// Every float of the table is finite.
 fn finite(t: &toml::Table, prefix: &str, place: &dyn Fn(&str) -> Place) -> Result<(), ConfigError> {
     for (k, v) in t {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        finite_value(v, &key, place)?;
+        if let Some((path, x)) = non_finite(v) {
+            let key = if prefix.is_empty() {
+                format!("{k}{path}")
+            } else {
+                format!("{prefix}.{k}{path}")
+            };
+            return Err(ConfigError::invalid(
+                place(&key),
+                format!("must be a finite number, found {x}"),
+            ));
+        }
     }
     Ok(())
 }
 
-fn finite_value(
-    v: &toml::Value,
-    key: &str,
-    place: &dyn Fn(&str) -> Place,
-) -> Result<(), ConfigError> {
+/// The first non-finite float in `v` and its path below `v` (`.a[2]`); no key is built for the
+/// values that are fine, so a huge array costs no allocation per element.
+fn non_finite(v: &toml::Value) -> Option<(String, f64)> {
     match v {
-        toml::Value::Float(x) if !x.is_finite() => Err(ConfigError::invalid(
-            place(key),
-            format!("must be a finite number, found {x}"),
-        )),
-        toml::Value::Table(t) => finite(t, key, place),
-        toml::Value::Array(items) => {
-            for (i, item) in items.iter().enumerate() {
-                finite_value(item, &format!("{key}[{i}]"), place)?;
-            }
-            Ok(())
-        }
-        _ => Ok(()),
+        toml::Value::Float(x) if !x.is_finite() => Some((String::new(), *x)),
+        toml::Value::Table(t) => t
+            .iter()
+            .find_map(|(k, v)| non_finite(v).map(|(p, x)| (format!(".{k}{p}"), x))),
+        toml::Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| non_finite(v).map(|(p, x)| (format!("[{i}]{p}"), x))),
+        _ => None,
     }
 }

@@ -1,5 +1,7 @@
 //! Recursive-descent parser of the MATLAB subset (grammar in the parent module).
 
+use crate::scenario::limits::MAX_EXPRESSION_DEPTH;
+
 /// A parsed MATLAB expression.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) enum Node {
@@ -48,6 +50,7 @@ pub(crate) fn parse_body(text: &str) -> Result<Node, ParseError> {
         chars: text.chars().collect(),
         pos: 0,
         ctx: vec![true],
+        depth: 0,
     };
     let node = p.body(None)?;
     p.skip_all_ws();
@@ -62,6 +65,9 @@ struct Parser {
     pos: usize,
     /// Bracket contexts: true inside `[...]` (blanks separate elements), false inside `(...)`.
     ctx: Vec<bool>,
+    /// Current nesting (expressions and unary signs being parsed), bounded by
+    /// [`MAX_EXPRESSION_DEPTH`] so that hostile text cannot overflow the stack.
+    depth: usize,
 }
 
 fn starts_operand(c: char) -> bool {
@@ -151,8 +157,23 @@ impl Parser {
         Ok(Node::Matrix(rows))
     }
 
+    /// Runs `f` one nesting level deeper, or fails at [`MAX_EXPRESSION_DEPTH`].
+    fn nested(&mut self, f: fn(&mut Self) -> Result<Node, ParseError>) -> Result<Node, ParseError> {
+        if self.depth >= MAX_EXPRESSION_DEPTH {
+            return Err(self.error(format!("nested deeper than {MAX_EXPRESSION_DEPTH} levels")));
+        }
+        self.depth += 1;
+        let node = f(self);
+        self.depth -= 1;
+        node
+    }
+
     /// A range, or a plain expression.
     fn expr(&mut self) -> Result<Node, ParseError> {
+        self.nested(Self::range)
+    }
+
+    fn range(&mut self) -> Result<Node, ParseError> {
         let first = self.add()?;
         let save = self.pos;
         self.skip_blanks();
@@ -231,12 +252,12 @@ impl Parser {
             Some('-') => {
                 self.pos += 1;
                 self.skip_blanks();
-                Ok(Node::Neg(Box::new(self.unary()?)))
+                Ok(Node::Neg(Box::new(self.nested(Self::unary)?)))
             }
             Some('+') => {
                 self.pos += 1;
                 self.skip_blanks();
-                self.unary()
+                self.nested(Self::unary)
             }
             _ => self.power(),
         }

@@ -1,10 +1,14 @@
 //! The recursive-descent parser of the expression language (grammar in the parent module).
 
 use super::{ExprError, Func, Node, Op, Reference};
+use crate::scenario::limits::MAX_EXPRESSION_DEPTH;
 
 pub(super) struct Parser {
     pub(super) chars: Vec<char>,
     pub(super) pos: usize,
+    /// Current nesting (expressions and unary signs being parsed), bounded by
+    /// [`MAX_EXPRESSION_DEPTH`] so that hostile text cannot overflow the stack.
+    pub(super) depth: usize,
 }
 
 impl Parser {
@@ -44,7 +48,22 @@ impl Parser {
         }
     }
 
+    /// Runs `f` one nesting level deeper, or fails at [`MAX_EXPRESSION_DEPTH`].
+    fn nested(&mut self, f: fn(&mut Self) -> Result<Node, ExprError>) -> Result<Node, ExprError> {
+        if self.depth >= MAX_EXPRESSION_DEPTH {
+            return Err(self.error(format!("nested deeper than {MAX_EXPRESSION_DEPTH} levels")));
+        }
+        self.depth += 1;
+        let node = f(self);
+        self.depth -= 1;
+        node
+    }
+
     pub(super) fn expr(&mut self) -> Result<Node, ExprError> {
+        self.nested(Self::sum)
+    }
+
+    fn sum(&mut self) -> Result<Node, ExprError> {
         let mut lhs = self.term()?;
         loop {
             let op = if self.eat('+') {
@@ -74,9 +93,9 @@ impl Parser {
 
     fn unary(&mut self) -> Result<Node, ExprError> {
         if self.eat('-') {
-            Ok(Node::Neg(Box::new(self.unary()?)))
+            Ok(Node::Neg(Box::new(self.nested(Self::unary)?)))
         } else if self.eat('+') {
-            self.unary()
+            self.nested(Self::unary)
         } else {
             self.power()
         }
@@ -92,9 +111,9 @@ impl Parser {
 
     fn expo(&mut self) -> Result<Node, ExprError> {
         if self.eat('-') {
-            Ok(Node::Neg(Box::new(self.expo()?)))
+            Ok(Node::Neg(Box::new(self.nested(Self::expo)?)))
         } else if self.eat('+') {
-            self.expo()
+            self.nested(Self::expo)
         } else {
             self.primary()
         }
