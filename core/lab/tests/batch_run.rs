@@ -219,3 +219,40 @@ fn the_shipped_sweep_is_the_originals_26_by_26_grid() {
     assert_eq!(c.points[675], [0.5, 1.01]);
     assert!(c.scenario.ends_with("configs/vasarhelyi.toml"));
 }
+
+#[test]
+fn batch_sizes_are_bounded_before_allocating() {
+    use coflyers_lab::limits::{MAX_BATCH_POINTS, MAX_BATCH_RUNS, MAX_REPEATS};
+    // The probe's linspace of 1e11 values aborted on the allocation.
+    let e = error(&BATCH.replace("[0, 0.5, 4]", "[0, 0.5, 100000000000]"));
+    assert_eq!(
+        e,
+        format!(
+            "batch.toml:7: axes[0].linspace: 100000000000 values, above the limit of {MAX_BATCH_POINTS} points"
+        )
+    );
+    // Axes within the limit whose product is not.
+    let e = error(&BATCH.replace("[0, 0.5, 4]", "[0, 0.5, 1000000]"));
+    assert_eq!(
+        e,
+        format!(
+            "batch.toml:5: axes: a grid of 1000000 × 3 points, above the limit of {MAX_BATCH_POINTS}"
+        )
+    );
+    let e = error(&BATCH.replace("repeats = 2", "repeats = 1000000000000"));
+    assert_eq!(
+        e,
+        format!("batch.toml:3: repeats: must be in 1..={MAX_REPEATS}, found 1000000000000")
+    );
+    let e = error(
+        &BATCH
+            .replace("[0, 0.5, 4]", "[0, 0.5, 1000]")
+            .replace("repeats = 2", "repeats = 10000"),
+    );
+    assert_eq!(
+        e,
+        format!(
+            "batch.toml:3: repeats: 3000 points × 10000 repeats = 30000000 runs, above the limit of {MAX_BATCH_RUNS}"
+        )
+    );
+}

@@ -242,3 +242,25 @@ fn overlays_round_trip_and_accept_nested_tables() {
         .to_string();
     assert!(e.contains("overlay.toml:1:"), "{e}");
 }
+
+#[test]
+fn tune_sizes_are_bounded_before_allocating() {
+    use coflyers_lab::limits::{MAX_GENERATIONS, MAX_POPULATION, MAX_REPEATS};
+    let e = error(&TUNE.replace("repeats = 2", "repeats = 2\npopulation = 10000000000"));
+    assert_eq!(
+        e,
+        format!("tune.toml:5: population: must be in 1..={MAX_POPULATION}, found 10000000000")
+    );
+    let e = error(&TUNE.replace("repeats = 2", "repeats = 9223372036854775807"));
+    assert_eq!(
+        e,
+        format!("tune.toml:4: repeats: must be in 1..={MAX_REPEATS}, found 9223372036854775807")
+    );
+    let e = error(&TUNE.replace("max_generations = 40", "max_generations = 100000000000"));
+    assert_eq!(
+        e,
+        format!(
+            "tune.toml:6: max_generations: must be in 1..={MAX_GENERATIONS}, found 100000000000"
+        )
+    );
+}

@@ -169,3 +169,66 @@ fn errors_are_typed() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Hostile files (issue 16): deep nesting is an error naming the place, never a stack
+/// overflow, and size costs linear time.
+mod hostile {
+    use super::{err, with};
+    use coflyers_sim::import::{ImportOptions, MAX_XML_DEPTH, import_str};
+    use coflyers_sim::scenario::MAX_EXPRESSION_DEPTH;
+
+    #[test]
+    fn one_hundred_thousand_nested_elements_are_an_error() {
+        let n = 100_000;
+        let deep = format!("    <deep>{}{}</deep>", "<a>".repeat(n), "</a>".repeat(n));
+        let e = err(&with(&deep));
+        let element = format!("CoFlyers.deep{}", ".a".repeat(MAX_XML_DEPTH - 1));
+        assert_eq!(
+            e,
+            format!("bad.xml:12: <{element}>: elements nested deeper than {MAX_XML_DEPTH} levels")
+        );
+    }
+
+    #[test]
+    fn deep_matlab_expressions_are_an_error() {
+        for value in [
+            format!("{}1{}", "(".repeat(100_000), ")".repeat(100_000)),
+            format!("{}1", "-".repeat(200_000)),
+            format!("{}1{}", "[".repeat(50_000), "]".repeat(50_000)),
+        ] {
+            let e = err(&with(&format!("    <bad value=\"{value}\"/>")));
+            assert!(
+                e.starts_with("bad.xml:12: <CoFlyers.bad>: "),
+                "{}",
+                &e[..60]
+            );
+            assert!(
+                e.ends_with(&format!("nested deeper than {MAX_EXPRESSION_DEPTH} levels")),
+                "{}",
+                &e[e.len() - 60..]
+            );
+        }
+    }
+
+    /// `cargo nextest run -p coflyers-sim --run-ignored only import_size_time`: import times
+    /// of files with 20k and 80k elements (printed, not asserted; 80k took 15.6 s before).
+    #[test]
+    #[ignore = "benchmark: prints times"]
+    fn import_size_time() {
+        for n in [20_000, 80_000] {
+            let params: String = (0..n)
+                .map(|k| format!("        <p{k} value=\"{k}\"/>\n"))
+                .collect();
+            let extra = format!("    <extra>\n{params}    </extra>\n");
+            let text = with(&extra);
+            let t0 = std::time::Instant::now();
+            let r = import_str(&text, "big.xml", &ImportOptions::default());
+            println!(
+                "import of {n} elements ({} bytes): {:.2} s ({})",
+                text.len(),
+                t0.elapsed().as_secs_f64(),
+                if r.is_ok() { "imported" } else { "refused" }
+            );
+        }
+    }
+}

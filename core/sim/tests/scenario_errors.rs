@@ -459,4 +459,45 @@ mod hostile {
             "configs/x.toml:13: initial.positions_m[7][2]: must be a finite number, found NaN"
         );
     }
+
+    /// `cargo nextest run -p coflyers-sim --run-ignored only big_toml_peak_rss`: the peak RSS
+    /// of loading a 20 MB one-line array (printed, not asserted; 1.8 GB before).
+    #[test]
+    #[ignore = "benchmark: prints the peak RSS"]
+    fn big_toml_peak_rss() {
+        let n = 100_000;
+        let row: Vec<String> = (0..n)
+            .map(|k| format!("[{}.125, -{}.0625, 1.5]", k, k % 977))
+            .collect();
+        let mut positions = row.join(", ");
+        // Pad to 20 MB with a second, unused array of the same kind in a plugin table.
+        let filler: Vec<String> = (0..(20_000_000 - positions.len()) / 8)
+            .map(|k| format!("{:07}", k % 9_999_999))
+            .collect();
+        positions.push_str("]\n[swarm.filler]\nx = [");
+        positions.push_str(&filler.join(","));
+        let text = BASE
+            .replace("number = 4", &format!("number = {n}"))
+            .replace(
+                "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
+                &format!("kind = \"explicit\"\npositions_m = [{positions}]"),
+            )
+            .replace("time_max = 10", "time_max = 0.1");
+        let t0 = std::time::Instant::now();
+        let r = load_str(&text, Some(Path::new("big.toml")), &[]);
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let hwm = status
+            .lines()
+            .find(|l| l.starts_with("VmHWM"))
+            .unwrap_or("?");
+        println!(
+            "{} MB of TOML loaded in {:.2} s ({}), peak {hwm}",
+            text.len() / 1_000_000,
+            t0.elapsed().as_secs_f64(),
+            match r {
+                Ok(_) => "loaded".to_string(),
+                Err(e) => format!("refused: {}", &e.to_string()[..60.min(e.to_string().len())]),
+            }
+        );
+    }
 }

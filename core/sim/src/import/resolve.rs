@@ -72,6 +72,30 @@ fn element_error(file: &str, p: &Param, message: String) -> ImportError {
     }
 }
 
+/// The least pending name (in set order) that occurs in `text`, as
+/// `pending.iter().find(|n| text.contains(n))` but without visiting every pending name: every
+/// name starts with `CoFlyers.` and holds only tag-name characters, so each occurrence lies in
+/// the run of such characters after a `CoFlyers.` of the text. Linear in the text per value,
+/// where the scan of every name made a file of many references quadratic.
+fn first_pending_in(text: &str, pending: &BTreeSet<String>) -> Option<String> {
+    const ROOT: &str = "CoFlyers.";
+    let tag_char =
+        |c: u8| c.is_ascii_alphanumeric() || c >= 0x80 || matches!(c, b'_' | b'.' | b'-' | b':');
+    let bytes = text.as_bytes();
+    let mut best: Option<&String> = None;
+    for (start, _) in text.match_indices(ROOT) {
+        let run = bytes[start..].iter().take_while(|&&c| tag_char(c)).count();
+        for end in start + ROOT.len()..=start + run {
+            if let Some(name) = text.get(start..end).and_then(|t| pending.get(t))
+                && best.is_none_or(|b| name < b)
+            {
+                best = Some(name);
+            }
+        }
+    }
+    best.cloned()
+}
+
 /// A pending value is map-related: the map is generated once only these remain.
 fn map_related(p: &Param, text: &str) -> bool {
     p.name.contains(".map.") || text.contains("map3d_faces") || text.contains("map3d_struct")
@@ -156,8 +180,8 @@ pub(crate) fn resolve(
         for &i in &pending {
             let p = &params[i];
             let text = &texts[i];
-            if let Some(b) = pending_names.iter().find(|n| text.contains(n.as_str())) {
-                blocked_by.insert(i, b.clone());
+            if let Some(b) = first_pending_in(text, &pending_names) {
+                blocked_by.insert(i, b);
                 still.push(i);
                 continue;
             }
