@@ -384,7 +384,7 @@ mod hostile {
         );
         assert_eq!(
             err(&explicit),
-            "configs/x.toml:13: initial.positions_m[2][2]: agent 2: 1e21 m is beyond the limit of ±1e7 m"
+            "configs/x.toml:14: initial.positions_m[2][2]: agent 2: 1e21 m is beyond the limit of ±1e7 m"
         );
         let formula = BASE.replace(
             "kind = \"grid\"\ncolumns = 2\nspacing_m = 1.0\norigin_m = [0, 0, 1]",
