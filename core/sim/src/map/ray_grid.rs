@@ -86,7 +86,7 @@ impl RayGrid {
         let mut cell = (area / faces as f64)
             .sqrt()
             .max(span[0].max(span[1]) / 4096.0);
-        if !(cell > 0.0) {
+        if cell.is_nan() || cell <= 0.0 {
             cell = 1.0;
         }
         self.origin = lo;
@@ -146,7 +146,8 @@ impl RayGrid {
         let mut check = |k: u32| {
             // With a relative slack for rounding; a NaN keeps the face a candidate.
             let far = self.far[k as usize];
-            if !(along - far > SLACK * (along.abs() + far.abs())) {
+            let gap = along - far;
+            if gap.is_nan() || gap <= SLACK * (along.abs() + far.abs()) {
                 visit(k as usize);
             }
         };

@@ -107,7 +107,7 @@ fn motion(s: &Scenario, places: &Places) -> Result<(), ConfigError> {
         ("motion.quadcopter.T_rotor_inverse", q.t_rotor_inverse),
     ];
     for (key, x) in positive {
-        if !(x > 0.0) {
+        if x.is_nan() || x <= 0.0 {
             return Err(ConfigError::invalid(
                 places.place(key),
                 format!("must be greater than 0, found {x}"),
@@ -133,7 +133,7 @@ fn motion(s: &Scenario, places: &Places) -> Result<(), ConfigError> {
         ("motion.quadcopter.a_max_v", q.a_max_v),
     ];
     for (key, x) in not_negative {
-        if !(x >= 0.0) {
+        if x.is_nan() || x < 0.0 {
             return Err(ConfigError::invalid(
                 places.place(key),
                 format!("must not be negative, found {x}"),
@@ -145,7 +145,7 @@ fn motion(s: &Scenario, places: &Places) -> Result<(), ConfigError> {
 
 /// Every initial coordinate within ±[`MAX_POSITION_M`]; uniform boxes by their corners.
 fn initial_positions(s: &Scenario, places: &Places) -> Result<(), ConfigError> {
-    let too_far = |x: f64| !(x.abs() <= MAX_POSITION_M);
+    let too_far = |x: f64| x.is_nan() || x.abs() > MAX_POSITION_M;
     let message = |x: f64| {
         format!(
             "{} m is beyond the limit of ±{MAX_POSITION_M:.0e} m",
