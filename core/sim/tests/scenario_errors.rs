@@ -472,7 +472,7 @@ mod hostile {
         let mut positions = row.join(", ");
         // Pad to 20 MB with a second, unused array of the same kind in a plugin table.
         let filler: Vec<String> = (0..(20_000_000 - positions.len()) / 8)
-            .map(|k| format!("{:07}", k % 9_999_999))
+            .map(|k| format!("{}", 1_000_000 + k % 8_999_999))
             .collect();
         positions.push_str("]\n[swarm.filler]\nx = [");
         positions.push_str(&filler.join(","));
