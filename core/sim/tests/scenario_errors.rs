@@ -400,7 +400,7 @@ mod hostile {
         );
         assert_eq!(
             err(&uniform),
-            "configs/x.toml:13: initial.max_m[1]: 1e300 m is beyond the limit of ±1e7 m"
+            "configs/x.toml:14: initial.max_m[1]: 1e300 m is beyond the limit of ±1e7 m"
         );
     }
 
