@@ -92,8 +92,11 @@ impl Backend for CliBackend {
             RunEnd::Fault(e) => Some(e.clone()),
         };
         let error = error.as_ref().map(|e| e as &dyn std::fmt::Display);
-        crate::sim::write_outputs(out, scenario, world, &plugin, wall_s, cpu_s, error)
-            .map_err(|e| format!("{e:#}"))
+        let dir = coflyers_lab::run_dir::create(out, &scenario.name)
+            .map_err(|e| format!("creating a run directory under {}: {e:#}", out.display()))?;
+        crate::sim::write_outputs(&dir, scenario, world, &plugin, wall_s, cpu_s, error)
+            .map_err(|e| format!("{e:#}"))?;
+        Ok(dir)
     }
 }
 
