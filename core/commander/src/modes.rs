@@ -24,7 +24,9 @@ use crate::poses::PoseHealth;
 
 /// Takeoff counts as done within this distance of the takeoff height, m.
 pub const TAKEOFF_TOLERANCE_M: f64 = 0.1;
-/// A drone below this height with FLAG_FLYING clear has landed, m.
+/// A drone whose bridge never reported FLAG_FLYING (a CoFlyers-package bridge) has landed below
+/// this height, m; a bridge that reports its flight state is trusted instead (its FLAG_FLYING
+/// clears on the vehicle's own landed / disarmed state, whatever its height estimate says).
 pub const LANDED_HEIGHT_M: f64 = 0.1;
 
 /// A drone's flight mode (`as u32` in the tick record).
@@ -163,6 +165,8 @@ pub struct ModeSettings {
 pub struct DroneMode {
     mode: Mode,
     hover_m: [f64; 3],
+    /// The bridge has reported FLAG_FLYING for this drone: it reports its flight state.
+    reports_flying: bool,
 }
 
 fn flying(s: Option<&DroneState>) -> bool {
@@ -181,6 +185,7 @@ impl DroneMode {
         Self {
             mode,
             hover_m: [0.0; 3],
+            reports_flying: false,
         }
     }
 
@@ -248,7 +253,9 @@ impl DroneMode {
             self.fall_back(state);
         }
         let z = state.map(|s| s.position_m[2]);
-        let landed = z.is_some_and(|z| z < LANDED_HEIGHT_M) && !flying(state);
+        self.reports_flying |= flying(state);
+        let landed = !flying(state)
+            && (self.reports_flying || z.is_some_and(|z| z < LANDED_HEIGHT_M));
         match self.mode {
             Mode::TakingOff
                 if z.is_some_and(|z| {
@@ -380,6 +387,33 @@ impl Mission {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bridge_that_reports_landed_is_trusted_whatever_its_height_estimate() {
+        let settings = ModeSettings {
+            takeoff_height_m: 1.0,
+            fallback: FallbackKind::Land,
+        };
+        let mut s = DroneState {
+            flags: DroneState::FLAG_FLYING,
+            position_m: [0.0, 0.0, 0.8],
+            ..DroneState::default()
+        };
+        let mut m = DroneMode::new(Mode::Landing);
+        m.update(&settings, Some(&s), PoseHealth::Fresh, None);
+        assert_eq!(m.mode(), Mode::Landing);
+        // PX4 landed and disarmed with its estimate 0.8 m above ground.
+        s.flags = 0;
+        m.update(&settings, Some(&s), PoseHealth::Fresh, None);
+        assert_eq!(m.mode(), Mode::Idle);
+        // A bridge that never reports FLAG_FLYING: only the height says landed.
+        let mut m = DroneMode::new(Mode::Landing);
+        m.update(&settings, Some(&s), PoseHealth::Fresh, None);
+        assert_eq!(m.mode(), Mode::Landing);
+        s.position_m[2] = 0.05;
+        m.update(&settings, Some(&s), PoseHealth::Fresh, None);
+        assert_eq!(m.mode(), Mode::Idle);
+    }
 
     #[test]
     fn plugin_modes_map_onto_the_catalogue() {
