@@ -100,10 +100,12 @@ impl Device for TestDevice {
             CommandKind::TAKEOFF if !self.flying[i] && self.climbing_in[i].is_none() => {
                 self.climbing_in[i] = Some(3);
             }
-            CommandKind::LAND if self.flying[i] && self.landing_in[i].is_none() => {
-                if !self.stuck.contains(&c.drone) {
-                    self.landing_in[i] = Some(10);
-                }
+            CommandKind::LAND
+                if self.flying[i]
+                    && self.landing_in[i].is_none()
+                    && !self.stuck.contains(&c.drone) =>
+            {
+                self.landing_in[i] = Some(10);
             }
             _ => {}
         }

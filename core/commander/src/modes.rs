@@ -254,8 +254,8 @@ impl DroneMode {
         }
         let z = state.map(|s| s.position_m[2]);
         self.reports_flying |= flying(state);
-        let landed = !flying(state)
-            && (self.reports_flying || z.is_some_and(|z| z < LANDED_HEIGHT_M));
+        let landed =
+            !flying(state) && (self.reports_flying || z.is_some_and(|z| z < LANDED_HEIGHT_M));
         match self.mode {
             Mode::TakingOff
                 if z.is_some_and(|z| {
