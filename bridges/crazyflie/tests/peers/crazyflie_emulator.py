@@ -88,6 +88,7 @@ Output (stdout, one JSON object per line, flushed)
 Control port (UDP JSON, one object per datagram; answered with {"ok":true|false,...}):
   {"op":"silence","cf":"127.0.0.1:p"} / {"op":"resume","cf":..}   stop / restart answering
   {"op":"battery","cf":..,"v":3.0}      {"op":"mocap","cf":..,"on":false[,"mode":"untracked"|"drop"]}
+  {"op":"raw","cf":..,"hex":"5e01"}    send bytes as they are to the Crazyflie's client
   {"op":"status"} -> {"cfs":[status]}   {"op":"quit"}
 """
 
@@ -994,6 +995,9 @@ def control_ops(sock, by_name, cfs):
                 if op in ("silence", "resume"):
                     cf.silenced = op == "silence"
                     cf.event(op)
+                elif op == "raw":
+                    if cf.peer is not None:
+                        cf.sock.sendto(bytes.fromhex(msg["hex"]), cf.peer)
                 elif op == "battery":
                     cf.vbat = float(msg["v"])
                     cf.event("battery", v=cf.vbat)
