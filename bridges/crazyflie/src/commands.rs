@@ -87,6 +87,19 @@ pub fn velocity_world(v_mps: [f32; 3], yaw_rate_dps: f32) -> Packet {
     )
 }
 
+/// Generic commander: hover (body-frame vx, vy m/s, yaw rate deg/s, absolute height m),
+/// protocol 9 and later.
+pub fn hover(v_body_mps: [f32; 2], yaw_rate_dps: f32, z_m: f32) -> Packet {
+    done(
+        Builder::new(port::GENERIC, 0)
+            .u8(10)
+            .f32(v_body_mps[0])
+            .f32(v_body_mps[1])
+            .f32(yaw_rate_dps)
+            .f32(z_m),
+    )
+}
+
 fn mm(v: f32) -> i16 {
     (v * 1000.0).clamp(i16::MIN as f32, i16::MAX as f32) as i16
 }

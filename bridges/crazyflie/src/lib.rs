@@ -2,7 +2,10 @@
 
 pub mod commands;
 pub mod crtp;
+pub mod drone;
 pub mod message;
+#[cfg(feature = "radio")]
+pub mod radio;
 pub mod session;
 pub mod state;
 pub mod toc;

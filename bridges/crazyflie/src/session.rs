@@ -237,6 +237,22 @@ impl<T: Transport> Session<T> {
         }
     }
 
+    /// Starts connecting again from the protocol version (after a failure or a lost link);
+    /// counters and the last state are kept.
+    pub fn restart(&mut self, now: Instant) {
+        self.phase = Phase::Version;
+        self.error = None;
+        self.pending = None;
+        self.blocks = None;
+        self.progress_at = now;
+        self.fetch = TocFetch::new("log", port::LOG);
+    }
+
+    /// The transport, mutable.
+    pub fn link_mut(&mut self) -> &mut T {
+        &mut self.link
+    }
+
     /// The current phase.
     pub fn phase(&self) -> Phase {
         self.phase

@@ -52,6 +52,10 @@ pub trait Transport: Send {
     fn recv(&mut self) -> Result<Option<Received>, TransportError>;
     /// The Crazyflie's address or URI, for messages.
     fn peer(&self) -> &str;
+    /// A socket whose readability means packets wait (for an event loop), if there is one.
+    fn raw_fd(&self) -> Option<std::os::fd::RawFd> {
+        None
+    }
 }
 
 /// CRTP over UDP to `host:port` (a CrazySim / emulator Crazyflie), from an unconnected socket
@@ -137,5 +141,28 @@ impl Transport for UdpTransport {
 
     fn peer(&self) -> &str {
         &self.name
+    }
+
+    fn raw_fd(&self) -> Option<std::os::fd::RawFd> {
+        use std::os::fd::AsRawFd;
+        Some(self.sock.as_raw_fd())
+    }
+}
+
+impl Transport for Box<dyn Transport> {
+    fn send(&mut self, pk: &Packet) -> Result<(), TransportError> {
+        (**self).send(pk)
+    }
+
+    fn recv(&mut self) -> Result<Option<Received>, TransportError> {
+        (**self).recv()
+    }
+
+    fn peer(&self) -> &str {
+        (**self).peer()
+    }
+
+    fn raw_fd(&self) -> Option<std::os::fd::RawFd> {
+        (**self).raw_fd()
     }
 }

@@ -5,4 +5,5 @@ mod common;
 
 mod cflib;
 mod codec;
+mod drone;
 mod session;

@@ -290,8 +290,8 @@ fn garbage_truncated_and_foreign_datagrams_are_dropped_and_counted() {
         let c = s.counters();
         c.garbage >= before.garbage + 2
             && c.foreign > before.foreign
-            && c.bad_log >= before.bad_log + 1
-            && c.malformed >= before.malformed + 1
+            && c.bad_log > before.bad_log
+            && c.malformed > before.malformed
     });
     let c = s.counters();
     assert_eq!(c.garbage - before.garbage, 2, "{c:?}");
