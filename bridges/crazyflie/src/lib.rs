@@ -2,8 +2,10 @@
 
 pub mod commands;
 pub mod crtp;
+pub mod device;
 pub mod drone;
 pub mod message;
+pub mod options;
 #[cfg(feature = "radio")]
 pub mod radio;
 pub mod session;

@@ -125,6 +125,8 @@ pub enum BridgeKind {
     Px4,
     /// An unmodified CoFlyers bridge (ROS `udp_node`, the Tello Windows bridge, ...).
     Coflyers,
+    /// Crazyflies over CRTP (Crazyradio, or CRTP over UDP for CrazySim / the emulator).
+    Crazyflie,
 }
 
 impl BridgeKind {
@@ -135,6 +137,7 @@ impl BridgeKind {
             Self::Tello => "tello",
             Self::Px4 => "px4",
             Self::Coflyers => "coflyers",
+            Self::Crazyflie => "crazyflie",
         }
     }
 }

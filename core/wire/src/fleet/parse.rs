@@ -87,10 +87,11 @@ fn entry(cx: &Cx<'_>, t: &toml::Table, index: usize) -> Result<FleetEntry, Fleet
         "tello" => BridgeKind::Tello,
         "px4" => BridgeKind::Px4,
         "coflyers" => BridgeKind::Coflyers,
+        "crazyflie" => BridgeKind::Crazyflie,
         other => {
             return Err(cx.invalid(
                 "bridge",
-                format!("unknown bridge `{other}` (expected sim, tello, px4 or coflyers)"),
+                format!("unknown bridge `{other}` (expected sim, tello, px4, crazyflie or coflyers)"),
             ));
         }
     };
