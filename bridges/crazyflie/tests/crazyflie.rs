@@ -6,4 +6,5 @@ mod common;
 mod cflib;
 mod codec;
 mod drone;
+mod options;
 mod session;
