@@ -217,7 +217,11 @@ impl Device for CrazyflieDevice {
         }
         if let Some(m) = &self.mocap {
             let st = m.stats();
-            let _ = write!(out, "; mocap frames {} malformed {} foreign {}", st.frames, st.malformed, st.foreign);
+            let _ = write!(
+                out,
+                "; mocap frames {} malformed {} foreign {}",
+                st.frames, st.malformed, st.foreign
+            );
         }
     }
 }

@@ -153,6 +153,7 @@ pub struct Drone<T: Transport> {
     mocap_at: Option<Instant>,
     started: Instant,
     lost: bool,
+    ever_ready: bool,
     counters: DroneCounters,
 }
 
@@ -175,6 +176,7 @@ impl<T: Transport> Drone<T> {
             mocap_at: None,
             started: now,
             lost: false,
+            ever_ready: false,
             counters: DroneCounters::default(),
         }
     }
@@ -243,6 +245,7 @@ impl<T: Transport> Drone<T> {
         }
         if before != Phase::Ready && phase == Phase::Ready {
             self.lost = false;
+            self.ever_ready = true;
         }
     }
 
@@ -479,7 +482,11 @@ impl<T: Transport> Drone<T> {
         if mocap_stale || st.pose_updates == 0 {
             flags |= DroneState::FLAG_POSE_INVALID;
         }
-        if self.failsafe.is_some() {
+        // A drone that never connected cannot fly: the failsafe flag lets the commander fly
+        // the others without it.
+        let never = !self.ever_ready
+            && (self.session.phase() == Phase::Failed || self.counters.reconnects > 0);
+        if self.failsafe.is_some() || never {
             flags |= DroneState::FLAG_FAILSAFE;
         }
         if self.battery_low {

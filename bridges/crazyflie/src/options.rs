@@ -54,7 +54,17 @@ pub const KEYS: &[&str] = &[
     "mocap",
 ];
 
-const MOCAP_KEYS: &[&str] = &["kind", "server", "local", "connection", "group", "data_port", "command_port", "up_axis", "body_ids"];
+const MOCAP_KEYS: &[&str] = &[
+    "kind",
+    "server",
+    "local",
+    "connection",
+    "group",
+    "data_port",
+    "command_port",
+    "up_axis",
+    "body_ids",
+];
 
 /// Every option, resolved with its default.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,35 +110,83 @@ fn default_cache() -> Option<PathBuf> {
 
 impl CrazyflieOptions {
     /// Reads `entry.bridge_options`; `uris` (from the command line) replaces the fleet file's.
-    pub fn from_entry(entry: &FleetEntry, base_dir: &Path, uris: &[String], program: &str) -> Result<Self> {
+    pub fn from_entry(
+        entry: &FleetEntry,
+        base_dir: &Path,
+        uris: &[String],
+        program: &str,
+    ) -> Result<Self> {
         let r = OptionReader::new(entry, program);
         let n = entry.drones.len();
         let uris = if uris.is_empty() {
             r.strings("uris")?.with_context(|| {
-                format!("{}: fleet `{}`: no uris (one per drone) in bridge_options or --uri", entry.place("bridge_options"), entry.name)
+                format!(
+                    "{}: fleet `{}`: no uris (one per drone) in bridge_options or --uri",
+                    entry.place("bridge_options"),
+                    entry.name
+                )
             })?
         } else {
             uris.to_vec()
         };
         if uris.len() != n {
-            bail!("{}: fleet `{}`: {} URIs for {n} drones (one per drone, ascending id)", entry.place("bridge_options.uris"), entry.name, uris.len());
+            bail!(
+                "{}: fleet `{}`: {} URIs for {n} drones (one per drone, ascending id)",
+                entry.place("bridge_options.uris"),
+                entry.name,
+                uris.len()
+            );
         }
         for (i, u) in uris.iter().enumerate() {
             if !(u.starts_with("udp://") || u.starts_with("radio://")) {
-                return Err(r.error(&format!("uris[{i}]"), format!("`{u}` is neither udp://HOST:PORT nor radio://N/CHANNEL/RATE/ADDRESS")).into());
+                return Err(r
+                    .error(
+                        &format!("uris[{i}]"),
+                        format!(
+                            "`{u}` is neither udp://HOST:PORT nor radio://N/CHANNEL/RATE/ADDRESS"
+                        ),
+                    )
+                    .into());
             }
         }
-        let estimator = r.choice("estimator", &[("kalman", Some(2u8)), ("complementary", Some(1)), ("keep", None)])?.unwrap_or(Some(2));
+        let estimator = r
+            .choice(
+                "estimator",
+                &[
+                    ("kalman", Some(2u8)),
+                    ("complementary", Some(1)),
+                    ("keep", None),
+                ],
+            )?
+            .unwrap_or(Some(2));
         let controller = r
-            .choice("controller", &[("pid", Some(1u8)), ("mellinger", Some(2)), ("indi", Some(3)), ("brescianini", Some(4)), ("keep", None)])?
+            .choice(
+                "controller",
+                &[
+                    ("pid", Some(1u8)),
+                    ("mellinger", Some(2)),
+                    ("indi", Some(3)),
+                    ("brescianini", Some(4)),
+                    ("keep", None),
+                ],
+            )?
             .unwrap_or(Some(1));
         let state_rate_hz = r.positive("state_rate_hz")?.unwrap_or(50.0);
         if !(10.0..=100.0).contains(&state_rate_hz) {
-            return Err(r.error("state_rate_hz", format!("must lie in 10..100 Hz, found {state_rate_hz}")).into());
+            return Err(r
+                .error(
+                    "state_rate_hz",
+                    format!("must lie in 10..100 Hz, found {state_rate_hz}"),
+                )
+                .into());
         }
         let mocap = match r.table("mocap")? {
             Some(m) => natnet(&m, entry)?,
-            None => bail!("{}: fleet `{}`: no [bridge_options.mocap] (kind = \"none\" if the Crazyflies position themselves)", entry.place("bridge_options"), entry.name),
+            None => bail!(
+                "{}: fleet `{}`: no [bridge_options.mocap] (kind = \"none\" if the Crazyflies position themselves)",
+                entry.place("bridge_options"),
+                entry.name
+            ),
         };
         Ok(CrazyflieOptions {
             uris,
@@ -155,20 +213,45 @@ fn natnet(m: &OptionReader<'_>, entry: &FleetEntry) -> Result<Option<NatNetConfi
     if m.choice("kind", &[("natnet", true), ("none", false)])? == Some(false) {
         return Ok(None);
     }
-    let server = m.ipv4("server")?.with_context(|| format!("{}: fleet `{}`: no mocap server", entry.place("bridge_options.mocap"), entry.name))?;
+    let server = m.ipv4("server")?.with_context(|| {
+        format!(
+            "{}: fleet `{}`: no mocap server",
+            entry.place("bridge_options.mocap"),
+            entry.name
+        )
+    })?;
     let mut c = NatNetConfig::new(server, m.ipv4("local")?.unwrap_or(Ipv4Addr::UNSPECIFIED));
-    c.connection = if m.choice("connection", &[("multicast", false), ("unicast", true)])?.unwrap_or(false) {
+    c.connection = if m
+        .choice("connection", &[("multicast", false), ("unicast", true)])?
+        .unwrap_or(false)
+    {
         Connection::Unicast
     } else {
-        Connection::Multicast { group: m.ipv4("group")?.unwrap_or(DEFAULT_MULTICAST_GROUP) }
+        Connection::Multicast {
+            group: m.ipv4("group")?.unwrap_or(DEFAULT_MULTICAST_GROUP),
+        }
     };
     c.data_port = m.port("data_port")?.unwrap_or(DEFAULT_DATA_PORT);
     c.command_port = m.port("command_port")?.unwrap_or(DEFAULT_COMMAND_PORT);
-    c.up_axis = m.choice("up_axis", &[("y", UpAxis::Y), ("z", UpAxis::Z), ("Y", UpAxis::Y), ("Z", UpAxis::Z)])?.unwrap_or(UpAxis::Y);
+    c.up_axis = m
+        .choice(
+            "up_axis",
+            &[
+                ("y", UpAxis::Y),
+                ("z", UpAxis::Z),
+                ("Y", UpAxis::Y),
+                ("Z", UpAxis::Z),
+            ],
+        )?
+        .unwrap_or(UpAxis::Y);
     let n = entry.drones.len();
-    let ids: Vec<i32> = m.integers::<i32>("body_ids", ..)?.unwrap_or_else(|| (0..n as i32).collect());
+    let ids: Vec<i32> = m
+        .integers::<i32>("body_ids", ..)?
+        .unwrap_or_else(|| (0..n as i32).collect());
     if ids.len() != n {
-        return Err(m.error("body_ids", format!("{} body ids for {n} drones", ids.len())).into());
+        return Err(m
+            .error("body_ids", format!("{} body ids for {n} drones", ids.len()))
+            .into());
     }
     c.body_map = ids.into_iter().zip(entry.drones.iter().copied()).collect();
     Ok(Some(c))

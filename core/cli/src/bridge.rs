@@ -21,7 +21,9 @@ pub enum BridgeKind {
     /// Tello EDUs over the text SDK under motion capture (= coflyers-bridge-tello).
     Tello(coflyers_bridge_tello::cli::TelloBridgeArgs),
     /// Crazyflies over CRTP: Crazyradio or UDP (CrazySim) (= coflyers-bridge-crazyflie).
-    Crazyflie(coflyers_bridge_runtime::BridgeArgs<coflyers_bridge_crazyflie::device::CrazyflieArgs>),
+    Crazyflie(
+        coflyers_bridge_runtime::BridgeArgs<coflyers_bridge_crazyflie::device::CrazyflieArgs>,
+    ),
 }
 
 /// Runs the bridge until SIGINT / SIGTERM.
@@ -30,12 +32,16 @@ pub fn run(args: BridgeArgs) -> Result<()> {
         BridgeKind::Sim(a) => coflyers_bridge_sim::cli::run(&a),
         BridgeKind::Px4(a) => coflyers_bridge_px4::cli::run(&a),
         BridgeKind::Tello(a) => coflyers_bridge_tello::cli::run(&a),
-        BridgeKind::Crazyflie(a) => run_on_runtime::<coflyers_bridge_crazyflie::device::CrazyflieDevice>(&a),
+        BridgeKind::Crazyflie(a) => {
+            run_on_runtime::<coflyers_bridge_crazyflie::device::CrazyflieDevice>(&a)
+        }
     }
 }
 
 /// A bridge built on coflyers-bridge-runtime, in this process.
-fn run_on_runtime<D: coflyers_bridge_runtime::Device>(a: &coflyers_bridge_runtime::BridgeArgs<D::Args>) -> Result<()> {
+fn run_on_runtime<D: coflyers_bridge_runtime::Device>(
+    a: &coflyers_bridge_runtime::BridgeArgs<D::Args>,
+) -> Result<()> {
     coflyers_bridge_runtime::init_tracing(a.common.quiet);
     let stop = coflyers_bridge_runtime::StopSignal::install()?;
     coflyers_bridge_runtime::run::<D>(a, &stop).map(|_| ())
