@@ -5,6 +5,7 @@
 //! `cargo run --release -p coflyers-bridge-crazyflie --example crtp_rates -- 1 4 10`
 
 #[path = "../tests/common/emu.rs"]
+#[allow(dead_code)]
 mod emu;
 
 use std::time::{Duration, Instant};
@@ -56,12 +57,12 @@ fn run(n: usize, rate_hz: f64, secs: f64) {
         }
     }
     let wall = start.elapsed().as_secs_f64();
-    for i in 0..n {
+    for (i, b) in before.iter().enumerate() {
         let after = emu.status(i);
         let d = |k: &str| {
-            after["counts"][k].as_u64().unwrap() - before[i]["counts"][k].as_u64().unwrap()
+            after["counts"][k].as_u64().unwrap() - b["counts"][k].as_u64().unwrap()
         };
-        let dt = after["t"].as_f64().unwrap() - before[i]["t"].as_f64().unwrap();
+        let dt = after["t"].as_f64().unwrap() - b["t"].as_f64().unwrap();
         println!(
             "n={n:2} cf{i}: setpoints {:.1} Hz, extpos {:.1} Hz (asked {rate_hz} Hz; emulator window {dt:.2} s, wall {wall:.2} s, worst lateness {:.2} ms)",
             d("setpoint") as f64 / dt,

@@ -41,6 +41,8 @@ impl Rig {
             .enumerate()
             .map(|(i, a)| {
                 let mut c = DroneConfig::new(i as u32);
+                // generous: a loaded test machine must not trip the mocap failsafe by itself
+                c.mocap_land_s = Some(3.0);
                 cfg(&mut c);
                 Drone::new(c, UdpTransport::open(*a).unwrap(), now)
             })
@@ -352,7 +354,10 @@ fn a_silent_link_is_reported_lost_and_a_dead_address_never_flies() {
     );
     let st = r.emu.status(0);
     assert!(
-        st["motors"] == true && (vec3(&st["pos"])[2] - 0.5).abs() < 0.05,
+        // (the true height is off by the last extpos's lag: the test's mocap is polled)
+        st["motors"] == true
+            && st["planner"] == "flying"
+            && (vec3(&st["pos"])[2] - 0.5).abs() < 0.15,
         "{st}"
     );
     r.emu.op(json!({"op": "resume", "cf": cf}));

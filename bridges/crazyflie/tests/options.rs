@@ -39,7 +39,7 @@ fn the_shipped_fleet_file_resolves() {
     let n = o.natnet.expect("natnet");
     assert_eq!(n.body_map, vec![(1, 0), (2, 1), (3, 2), (4, 3)]);
     assert_eq!(
-        (n.up_axis, n.connection.clone()),
+        (n.up_axis, n.connection),
         (
             UpAxis::Y,
             Connection::Multicast {
