@@ -59,9 +59,7 @@ fn run(n: usize, rate_hz: f64, secs: f64) {
     let wall = start.elapsed().as_secs_f64();
     for (i, b) in before.iter().enumerate() {
         let after = emu.status(i);
-        let d = |k: &str| {
-            after["counts"][k].as_u64().unwrap() - b["counts"][k].as_u64().unwrap()
-        };
+        let d = |k: &str| after["counts"][k].as_u64().unwrap() - b["counts"][k].as_u64().unwrap();
         let dt = after["t"].as_f64().unwrap() - b["t"].as_f64().unwrap();
         println!(
             "n={n:2} cf{i}: setpoints {:.1} Hz, extpos {:.1} Hz (asked {rate_hz} Hz; emulator window {dt:.2} s, wall {wall:.2} s, worst lateness {:.2} ms)",

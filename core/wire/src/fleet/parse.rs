@@ -91,7 +91,9 @@ fn entry(cx: &Cx<'_>, t: &toml::Table, index: usize) -> Result<FleetEntry, Fleet
         other => {
             return Err(cx.invalid(
                 "bridge",
-                format!("unknown bridge `{other}` (expected sim, tello, px4, crazyflie or coflyers)"),
+                format!(
+                    "unknown bridge `{other}` (expected sim, tello, px4, crazyflie or coflyers)"
+                ),
             ));
         }
     };
