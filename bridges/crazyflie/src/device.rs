@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use coflyers_bridge_runtime::{Device, Now, OpenContext, Sources};
 use coflyers_mocap::{MocapSource, NatNetSource};
@@ -112,7 +112,7 @@ impl Device for CrazyflieDevice {
                     Box::new(h.open(uri, cfg.session.phase_timeout)?)
                 }
                 #[cfg(not(feature = "radio"))]
-                bail!("`{uri}`: this build has no Crazyradio support (build with --features radio)")
+                anyhow::bail!("`{uri}`: this build has no Crazyradio support (build with --features radio)")
             };
             drones.push(Drone::new(cfg, link, now));
         }
