@@ -39,4 +39,6 @@ bridges! {
     Px4 => coflyers_bridge_px4::Px4Bridge,
     /// Tello EDUs over the text SDK under motion capture (= coflyers-bridge-tello).
     Tello => coflyers_bridge_tello::TelloBridge,
+    /// Crazyflies over CRTP: Crazyradio or UDP (CrazySim) (= coflyers-bridge-crazyflie).
+    Crazyflie => coflyers_bridge_crazyflie::device::CrazyflieDevice,
 }
