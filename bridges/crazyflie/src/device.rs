@@ -112,7 +112,9 @@ impl Device for CrazyflieDevice {
                     Box::new(h.open(uri, cfg.session.phase_timeout)?)
                 }
                 #[cfg(not(feature = "radio"))]
-                anyhow::bail!("`{uri}`: this build has no Crazyradio support (build with --features radio)")
+                anyhow::bail!(
+                    "`{uri}`: this build has no Crazyradio support (build with --features radio)"
+                )
             };
             drones.push(Drone::new(cfg, link, now));
         }
