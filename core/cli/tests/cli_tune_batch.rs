@@ -292,7 +292,7 @@ fn bad_tune_and_batch_files_name_the_place() {
         tmp.path(),
         &AXES
             .replace("sample_time_control_upper", "swarm.vasarhelyi.dim")
-            .replace("[0.05, 0.1]", "[2, 3]"),
+            .replace("[0.05, 0.1]", "[2, 4]"),
     );
     let e = fails(coflyers(&[
         "batch",
@@ -305,7 +305,7 @@ fn bad_tune_and_batch_files_name_the_place() {
         e.contains("batch.toml:8: axes[1].name (swarm.vasarhelyi.dim): "),
         "{e}"
     );
-    assert!(e.contains("outside the declared range [2, 2]"), "{e}");
+    assert!(e.contains("must be 2 or 3, found 4"), "{e}");
     assert!(
         !tmp.path().join("b").exists(),
         "no output directory for an invalid file"

@@ -471,7 +471,16 @@ fn garbage_on_every_crazyflie_socket_is_dropped_and_counted() {
     let emu = CfEmu::start(f.dir.path(), &[[0.0, 0.0, 0.0, 0.0]], &[]);
     let file = fleet_file(&mut f, &emu.fleet_toml(0, &[], ""));
     start_cf_bridge(&mut f, &file, &[]);
-    f.start_commander(&["--rate-hz", "20", "--mission-s", "300"]);
+    // Operator-driven (a mission that is shut down mid-way ends the commander with an error).
+    f.start_commander(&["--rate-hz", "20"]);
+    f.wait_status("pose", Duration::from_secs(60), |s| {
+        s.drones.len() == 1 && s.drones[0].pose_age_s.is_some()
+    });
+    f.ctl(&["takeoff"]);
+    f.wait_status("hovering", Duration::from_secs(60), |s| {
+        s.drones[0].mode == "hover"
+    });
+    f.ctl(&["algorithm"]);
     f.wait_status("flying", Duration::from_secs(60), |s| {
         under_algorithm(s, &[0])
     });

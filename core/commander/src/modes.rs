@@ -249,8 +249,18 @@ impl DroneMode {
         }
         let z = state.map(|s| s.position_m[2]);
         self.reports_flying |= flying(state);
-        let landed =
-            !flying(state) && (self.reports_flying || z.is_some_and(|z| z < LANDED_HEIGHT_M));
+        // A bridge that reports its flight state is trusted when the report is live (a vehicle
+        // whose data stopped is "not flying" too); otherwise the height decides.
+        let live = !matches!(health, PoseHealth::Lost)
+            && state.is_some_and(|s| {
+                s.flags & (DroneState::FLAG_LOST | DroneState::FLAG_POSE_INVALID) == 0
+            });
+        let landed = !flying(state)
+            && if self.reports_flying {
+                live
+            } else {
+                z.is_some_and(|z| z < LANDED_HEIGHT_M)
+            };
         let takeoff_m = self.takeoff_height_m(settings);
         match self.mode {
             Mode::TakingOff if z.is_some_and(|z| (z - takeoff_m).abs() < TAKEOFF_TOLERANCE_M) => {

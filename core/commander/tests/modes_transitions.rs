@@ -154,7 +154,8 @@ fn a_bridge_failsafe_takes_the_drone_from_the_algorithm_and_stays_after_it_clear
 }
 
 #[test]
-fn landing_ends_idle_only_when_low_and_no_longer_flying() {
+fn landing_ends_idle_when_the_bridge_says_landed_or_else_when_low() {
+    // A bridge that reports its flight state is trusted, whatever the height estimate.
     let mut m = DroneMode::new(Mode::Algorithm);
     assert!(m.apply(FlightCommand::Land, Some(&st(1.0, true))));
     assert_eq!(
@@ -163,6 +164,11 @@ fn landing_ends_idle_only_when_low_and_no_longer_flying() {
     );
     m.update(&HOVER_FB, Some(&st(0.05, true)), PoseHealth::Fresh, None);
     assert_eq!(m.mode(), Mode::Landing, "the bridge still says flying");
+    m.update(&HOVER_FB, Some(&st(0.3, false)), PoseHealth::Fresh, None);
+    assert_eq!(m.mode(), Mode::Idle, "the bridge says landed");
+    // One that never reports flying (the CoFlyers package) lands by height.
+    let mut m = DroneMode::new(Mode::Algorithm);
+    assert!(m.apply(FlightCommand::Land, Some(&st(1.0, false))));
     m.update(&HOVER_FB, Some(&st(0.3, false)), PoseHealth::Fresh, None);
     assert_eq!(m.mode(), Mode::Landing, "still too high");
     m.update(&HOVER_FB, Some(&st(0.05, false)), PoseHealth::Fresh, None);
