@@ -105,7 +105,12 @@ pub fn decode_reply(bytes: &[u8]) -> Option<Reply> {
     let t = text.trim_matches(|c: char| c.is_whitespace() || c == '\0');
     if t.eq_ignore_ascii_case("ok") {
         Some(Reply::Ok)
-    } else if t.len() >= 5 && t[..5].eq_ignore_ascii_case("error") {
+    } else if t
+        .as_bytes()
+        .get(..5)
+        .is_some_and(|b| b.eq_ignore_ascii_case(b"error"))
+    {
+        // Bytes, not a str slice: byte 5 may fall inside a character (found by fuzzing).
         Some(Reply::Error)
     } else {
         t.parse::<f64>()
@@ -501,6 +506,10 @@ mod tests {
         assert_eq!(decode_reply(b"87\r\n"), Some(Reply::Number(87.0)));
         assert_eq!(decode_reply(b"okay"), None);
         assert_eq!(decode_reply(b"\xff\xfe"), None);
+        // A multi-byte character across byte 5 (a fuzzer's find: it used to panic the bridge).
+        assert_eq!(decode_reply(b"\x02\n\x00;\xca\x85\x02t\x00\x02t"), None);
+        assert_eq!(decode_reply("erro\u{285}r".as_bytes()), None);
+        assert_eq!(decode_reply(b"ERROR not joystick"), Some(Reply::Error));
     }
 
     const S20: &[u8] = b"mid:-2;x:-200;y:-200;z:-200;mpry:0,0,0;pitch:1;roll:-2;yaw:45;vgx:3;vgy:0;vgz:-1;templ:60;temph:62;tof:80;h:70;bat:87;baro:12.34;time:5;agx:-1.00;agy:2.00;agz:-998.00;\r\n";
