@@ -389,7 +389,7 @@ fn replay(log: &Path) -> Result<(u64, u64)> {
                 String::from_utf8_lossy(&out.stderr)
             )
         })?;
-    let number_after = |word: &str| -> Option<u64> {
+    let number_before = |word: &str| -> Option<u64> {
         let words: Vec<&str> = line.split_whitespace().collect();
         words
             .iter()
@@ -397,8 +397,8 @@ fn replay(log: &Path) -> Result<(u64, u64)> {
             .and_then(|i| words.get(i.wrapping_sub(1)))
             .and_then(|w| w.parse().ok())
     };
-    let ticks = number_after("ticks").context("replay summary without a tick count")?;
-    let mismatches = number_after("mismatches").context("replay summary without mismatches")?;
+    let ticks = number_before("ticks").context("replay summary without a tick count")?;
+    let mismatches = number_before("mismatches").context("replay summary without mismatches")?;
     if !out.status.success() && mismatches == 0 {
         bail!("replay failed: {}", String::from_utf8_lossy(&out.stderr));
     }
