@@ -47,21 +47,7 @@ impl Backend for CliBackend {
             .into_iter()
             .map(|vt| PluginInfo {
                 name: plugin_name(vt).to_string(),
-                params: plugin_params(vt)
-                    .iter()
-                    .map(|p| {
-                        // SAFETY: the spec strings are 'static in the built-in plugin.
-                        let s = |r: &coflyers_abi::StrRef| unsafe { r.as_str() }.to_string();
-                        ParamInfo {
-                            name: s(&p.name),
-                            unit: s(&p.unit),
-                            doc: s(&p.doc),
-                            default: p.default,
-                            lower: p.lower,
-                            upper: p.upper,
-                        }
-                    })
-                    .collect(),
+                params: plugin_params(vt).iter().map(ParamInfo::from).collect(),
             })
             .collect()
     }

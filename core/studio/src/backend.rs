@@ -19,6 +19,23 @@ pub struct ParamInfo {
     pub upper: f64,
 }
 
+impl From<&coflyers_abi::ParamSpec> for ParamInfo {
+    /// The form's view of a declared parameter (one conversion for every backend).
+    fn from(p: &coflyers_abi::ParamSpec) -> Self {
+        // SAFETY: a ParamSpec's strings are 'static in the image that declared them, which its
+        // caller keeps loaded (built-in plugins are linked in).
+        let s = |r: &coflyers_abi::StrRef| unsafe { r.as_str() }.to_string();
+        Self {
+            name: s(&p.name),
+            unit: s(&p.unit),
+            doc: s(&p.doc),
+            default: p.default,
+            lower: p.lower,
+            upper: p.upper,
+        }
+    }
+}
+
 /// A plugin the studio can fly.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PluginInfo {

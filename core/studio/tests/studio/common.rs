@@ -35,20 +35,7 @@ impl Backend for TestBackend {
             .iter()
             .map(|(name, _, specs)| PluginInfo {
                 name: name.to_string(),
-                params: specs
-                    .iter()
-                    .map(|p| {
-                        let s = |r: &coflyers_abi::StrRef| unsafe { r.as_str() }.to_string();
-                        ParamInfo {
-                            name: s(&p.name),
-                            unit: s(&p.unit),
-                            doc: s(&p.doc),
-                            default: p.default,
-                            lower: p.lower,
-                            upper: p.upper,
-                        }
-                    })
-                    .collect(),
+                params: specs.iter().map(ParamInfo::from).collect(),
             })
             .collect()
     }
